@@ -1,0 +1,535 @@
+//! A small LMI layer over Clarabel's PSD cone.
+//!
+//! Decision variables are scalars; a symmetric matrix variable X of size n owns n(n+1)/2 of them
+//! (one per upper-triangular entry, X = Σ x_ij·E_ij with E_ij = e_i e_jᵀ + e_j e_iᵀ off the
+//! diagonal). Constraints are affine symmetric expressions M(x) = M0 + Σ x_i·M_i required to be
+//! positive semidefinite; each becomes one `PSDTriangleConeT`. The objective is linear and
+//! minimised.
+//!
+//! Clarabel's PSD cone holds the upper triangle column by column with the off-diagonal entries
+//! multiplied by √2 ([`svec`]), so that ⟨svec A, svec B⟩ = tr(A·B). Forgetting the √2 still
+//! "solves", with a wrong X (ERRATA 12); the unit tests pin the packing.
+
+use std::cell::Cell;
+use std::panic::{self, AssertUnwindSafe};
+use std::sync::Once;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::DMatrix;
+
+/// Errors of building or solving an LMI problem.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LmiError {
+    #[error("constraint `{constraint}`: expression is {rows}x{cols}, a square symmetric matrix is required")]
+    NotSquare {
+        constraint: String,
+        rows: usize,
+        cols: usize,
+    },
+    #[error("constraint `{constraint}`: expression is not symmetric (asymmetry {asymmetry:e})")]
+    NotSymmetric { constraint: String, asymmetry: f64 },
+    #[error("problem data contains a non-finite number")]
+    NonFinite,
+    #[error("the LMIs are infeasible (solver status {status})")]
+    Infeasible { status: String },
+    #[error("the objective is unbounded (solver status {status})")]
+    Unbounded { status: String },
+    #[error("the solver failed numerically (status {status}, {iterations} iterations)")]
+    NumericalFailure { status: String, iterations: u32 },
+    #[error("the solver rejected the problem: {message}")]
+    Setup { message: String },
+    #[error("the solver panicked (usually near infeasibility): {message}")]
+    SolverPanic { message: String },
+}
+
+/// A symmetric matrix decision variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SymVar {
+    offset: usize,
+    dim: usize,
+}
+
+impl SymVar {
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Index of the scalar variable of entry (i, j) (either order).
+    pub fn index(&self, i: usize, j: usize) -> usize {
+        let (i, j) = if i <= j { (i, j) } else { (j, i) };
+        // Upper triangle, column by column: column j starts after j(j+1)/2 entries.
+        self.offset + j * (j + 1) / 2 + i
+    }
+
+    /// The value of this variable in a solution vector.
+    pub fn value(&self, x: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_fn(self.dim, self.dim, |i, j| x[self.index(i, j)])
+    }
+}
+
+/// An affine symmetric matrix expression M0 + Σ x_i·M_i.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SymExpr {
+    constant: DMatrix<f64>,
+    terms: Vec<(usize, DMatrix<f64>)>,
+}
+
+impl SymExpr {
+    /// The constant matrix `m`.
+    pub fn constant(m: DMatrix<f64>) -> SymExpr {
+        SymExpr {
+            constant: m,
+            terms: Vec::new(),
+        }
+    }
+
+    /// The matrix variable itself.
+    pub fn var(x: &SymVar) -> SymExpr {
+        let n = x.dim;
+        let mut terms = Vec::with_capacity(n * (n + 1) / 2);
+        for j in 0..n {
+            for i in 0..=j {
+                let mut e = DMatrix::zeros(n, n);
+                e[(i, j)] = 1.0;
+                e[(j, i)] = 1.0;
+                terms.push((x.index(i, j), e));
+            }
+        }
+        SymExpr {
+            constant: DMatrix::zeros(n, n),
+            terms,
+        }
+    }
+
+    /// A scalar variable times a constant matrix.
+    pub fn scalar(index: usize, m: DMatrix<f64>) -> SymExpr {
+        let n = m.nrows();
+        SymExpr {
+            constant: DMatrix::zeros(n, m.ncols()),
+            terms: vec![(index, m)],
+        }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.constant.nrows()
+    }
+
+    fn map(&self, f: impl Fn(&DMatrix<f64>) -> DMatrix<f64>) -> SymExpr {
+        SymExpr {
+            constant: f(&self.constant),
+            terms: self.terms.iter().map(|(i, m)| (*i, f(m))).collect(),
+        }
+    }
+
+    /// A·M + M·Aᵀ: the Lyapunov operator applied to the expression.
+    pub fn lyapunov(&self, a: &DMatrix<f64>) -> SymExpr {
+        self.map(|m| a * m + m * a.transpose())
+    }
+
+    /// T·M·Tᵀ.
+    pub fn congruence(&self, t: &DMatrix<f64>) -> SymExpr {
+        self.map(|m| t * m * t.transpose())
+    }
+
+    pub fn scale(&self, c: f64) -> SymExpr {
+        self.map(|m| m * c)
+    }
+
+    pub fn plus(&self, other: &SymExpr) -> SymExpr {
+        let mut out = self.clone();
+        out.constant += &other.constant;
+        for (i, m) in &other.terms {
+            match out.terms.iter_mut().find(|(j, _)| j == i) {
+                Some((_, existing)) => *existing += m,
+                None => out.terms.push((*i, m.clone())),
+            }
+        }
+        out
+    }
+
+    pub fn minus(&self, other: &SymExpr) -> SymExpr {
+        self.plus(&other.scale(-1.0))
+    }
+
+    pub fn plus_constant(&self, m: &DMatrix<f64>) -> SymExpr {
+        let mut out = self.clone();
+        out.constant += m;
+        out
+    }
+
+    /// The expression's value at a solution vector.
+    pub fn eval(&self, x: &[f64]) -> DMatrix<f64> {
+        let mut v = self.constant.clone();
+        for (i, m) in &self.terms {
+            v += m * x[*i];
+        }
+        v
+    }
+}
+
+/// The packing Clarabel's PSD cone uses: upper triangle column by column, off-diagonals × √2.
+pub fn svec(m: &DMatrix<f64>) -> Vec<f64> {
+    let n = m.nrows();
+    let mut v = Vec::with_capacity(n * (n + 1) / 2);
+    for j in 0..n {
+        for i in 0..=j {
+            let scale = if i == j { 1.0 } else { std::f64::consts::SQRT_2 };
+            v.push(m[(i, j)] * scale);
+        }
+    }
+    v
+}
+
+/// Inverse of [`svec`] for an n×n symmetric matrix.
+pub fn smat(v: &[f64], n: usize) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(n, n);
+    let mut k = 0;
+    for j in 0..n {
+        for i in 0..=j {
+            let value = if i == j {
+                v[k]
+            } else {
+                v[k] / std::f64::consts::SQRT_2
+            };
+            m[(i, j)] = value;
+            m[(j, i)] = value;
+            k += 1;
+        }
+    }
+    m
+}
+
+/// One named PSD constraint.
+#[derive(Debug, Clone)]
+struct Constraint {
+    name: String,
+    expr: SymExpr,
+}
+
+/// Solver outcome (accepted statuses only: Solved or AlmostSolved, which the caller must verify).
+#[derive(Debug, Clone)]
+pub struct Solution {
+    pub x: Vec<f64>,
+    pub status: String,
+    pub iterations: u32,
+    pub solve_seconds: f64,
+    pub objective: f64,
+}
+
+/// An LMI problem: variables, PSD constraints, a linear objective to minimise.
+#[derive(Debug, Clone, Default)]
+pub struct Problem {
+    n_vars: usize,
+    constraints: Vec<Constraint>,
+    objective: Vec<(usize, f64)>,
+}
+
+impl Problem {
+    pub fn new() -> Problem {
+        Problem::default()
+    }
+
+    /// A new n×n symmetric matrix variable.
+    pub fn sym_var(&mut self, n: usize) -> SymVar {
+        let v = SymVar {
+            offset: self.n_vars,
+            dim: n,
+        };
+        self.n_vars += n * (n + 1) / 2;
+        v
+    }
+
+    /// A new scalar variable; returns its index.
+    pub fn scalar_var(&mut self) -> usize {
+        self.n_vars += 1;
+        self.n_vars - 1
+    }
+
+    /// Requires `expr ⪰ 0`.
+    pub fn psd(&mut self, name: impl Into<String>, expr: SymExpr) -> Result<(), LmiError> {
+        let name = name.into();
+        let (rows, cols) = expr.constant.shape();
+        if rows != cols || expr.terms.iter().any(|(_, m)| m.shape() != (rows, cols)) {
+            return Err(LmiError::NotSquare {
+                constraint: name,
+                rows,
+                cols,
+            });
+        }
+        let asymmetry = std::iter::once(&expr.constant)
+            .chain(expr.terms.iter().map(|(_, m)| m))
+            .map(|m| (m - m.transpose()).abs().max() / m.abs().max().max(1.0))
+            .fold(0.0, f64::max);
+        if asymmetry > 1e-12 {
+            return Err(LmiError::NotSymmetric {
+                constraint: name,
+                asymmetry,
+            });
+        }
+        self.constraints.push(Constraint { name, expr });
+        Ok(())
+    }
+
+    /// Requires `expr ⪯ 0`.
+    pub fn nsd(&mut self, name: impl Into<String>, expr: SymExpr) -> Result<(), LmiError> {
+        self.psd(name, expr.scale(-1.0))
+    }
+
+    /// Adds `c·x_i` to the objective (minimised).
+    pub fn add_objective(&mut self, index: usize, c: f64) {
+        self.objective.push((index, c));
+    }
+
+    /// Maximise tr(X) (implemented as minimising −tr X).
+    pub fn maximize_trace(&mut self, x: &SymVar) {
+        for i in 0..x.dim {
+            self.add_objective(x.index(i, i), -1.0);
+        }
+    }
+
+    pub fn constraint_names(&self) -> impl Iterator<Item = &str> {
+        self.constraints.iter().map(|c| c.name.as_str())
+    }
+
+    /// Solves with Clarabel. Statuses other than Solved/AlmostSolved are errors; a solution
+    /// that is returned is still to be verified by the caller (ERRATA 11).
+    pub fn solve(&self) -> Result<Solution, LmiError> {
+        single_threaded_blas();
+        let (a, b, cones) = self.conic_form()?;
+        let mut q = vec![0.0; self.n_vars];
+        for &(i, c) in &self.objective {
+            q[i] += c;
+        }
+        let p = CscMatrix::zeros((self.n_vars, self.n_vars));
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .build()
+            .map_err(|e| LmiError::Setup {
+                message: e.to_string(),
+            })?;
+        let outcome = quietly(|| {
+            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
+                .map_err(|e| LmiError::Setup {
+                    message: e.to_string(),
+                })?;
+            solver.solve();
+            Ok::<_, LmiError>(solver.solution)
+        });
+        let solution = match outcome {
+            Ok(result) => result?,
+            Err(message) => return Err(LmiError::SolverPanic { message }),
+        };
+        let status = format!("{:?}", solution.status);
+        match solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(Solution {
+                x: solution.x,
+                status,
+                iterations: solution.iterations,
+                solve_seconds: solution.solve_time,
+                objective: solution.obj_val,
+            }),
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                Err(LmiError::Infeasible { status })
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                Err(LmiError::Unbounded { status })
+            }
+            _ => Err(LmiError::NumericalFailure {
+                status,
+                iterations: solution.iterations,
+            }),
+        }
+    }
+
+    /// A·x + s = b, s ∈ Π PSD: b = svec(M0), column i of A = −svec(M_i).
+    fn conic_form(&self) -> Result<(CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>), LmiError> {
+        let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+        let mut b = Vec::new();
+        let mut cones = Vec::with_capacity(self.constraints.len());
+        for c in &self.constraints {
+            let offset = b.len();
+            b.extend(svec(&c.expr.constant));
+            for (var, m) in &c.expr.terms {
+                for (r, value) in svec(m).into_iter().enumerate() {
+                    if value != 0.0 {
+                        rows.push(offset + r);
+                        cols.push(*var);
+                        vals.push(-value);
+                    }
+                }
+            }
+            cones.push(SupportedConeT::PSDTriangleConeT(c.expr.dim()));
+        }
+        if !b.iter().chain(vals.iter()).all(|v| v.is_finite()) {
+            return Err(LmiError::NonFinite);
+        }
+        let a = CscMatrix::new_from_triplets(b.len(), self.n_vars, rows, cols, vals);
+        Ok((a, b, cones))
+    }
+}
+
+/// OpenBLAS threads degrade accuracy and speed on these tiny dense problems (ERRATA 13).
+fn single_threaded_blas() {
+    static ONCE: Once = Once::new();
+    extern "C" {
+        fn openblas_set_num_threads(n: std::ffi::c_int);
+    }
+    // SAFETY: a plain setter exported by the linked OpenBLAS; called once, before any solve.
+    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
+}
+
+thread_local! {
+    static IN_SOLVER: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic inside it into `Err(message)` without printing the default panic
+/// report (Clarabel panics with "Eigval error" near infeasibility; that is a result, not a crash).
+fn quietly<R>(f: impl FnOnce() -> R) -> Result<R, String> {
+    static HOOK: Once = Once::new();
+    HOOK.call_once(|| {
+        let previous = panic::take_hook();
+        panic::set_hook(Box::new(move |info| {
+            if !IN_SOLVER.with(Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    IN_SOLVER.with(|c| c.set(true));
+    let result = panic::catch_unwind(AssertUnwindSafe(f));
+    IN_SOLVER.with(|c| c.set(false));
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_string())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sym(n: usize, seed: f64) -> DMatrix<f64> {
+        let m = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) as f64 + seed).sin());
+        (&m + m.transpose()) * 0.5
+    }
+
+    #[test]
+    fn svec_orders_the_upper_triangle_by_column_with_sqrt2() {
+        let m = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 4.0, 2.0, 3.0, 5.0, 4.0, 5.0, 6.0]);
+        let r2 = std::f64::consts::SQRT_2;
+        assert_eq!(svec(&m), vec![1.0, 2.0 * r2, 3.0, 4.0 * r2, 5.0 * r2, 6.0]);
+    }
+
+    #[test]
+    fn svec_is_an_isometry_and_smat_inverts_it() {
+        for n in 1..7 {
+            let (a, b) = (sym(n, 0.3), sym(n, 1.7));
+            let inner: f64 = svec(&a).iter().zip(svec(&b)).map(|(x, y)| x * y).sum();
+            assert!((inner - (&a * &b).trace()).abs() < 1e-12);
+            assert!((smat(&svec(&a), n) - &a).abs().max() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn variable_indices_follow_the_svec_order() {
+        let mut p = Problem::new();
+        let _pad = p.scalar_var();
+        let x = p.sym_var(3);
+        let order: Vec<usize> = (0..3)
+            .flat_map(|j| (0..=j).map(move |i| (i, j)))
+            .map(|(i, j)| x.index(i, j))
+            .collect();
+        assert_eq!(order, vec![1, 2, 3, 4, 5, 6]);
+        assert_eq!(x.index(2, 0), x.index(0, 2));
+    }
+
+    #[test]
+    fn min_trace_cx_over_unit_trace_psd_is_the_smallest_eigenvalue() {
+        // min tr(C X) s.t. X ⪰ 0, tr X = 1 (as two inequalities): value = λ_min(C). A wrong √2
+        // in the packing changes the cone and the optimum.
+        let c = DMatrix::from_row_slice(3, 3, &[2.0, 1.0, 0.5, 1.0, 3.0, -1.0, 0.5, -1.0, 1.5]);
+        let mut p = Problem::new();
+        let x = p.sym_var(3);
+        p.psd("X >= 0", SymExpr::var(&x)).unwrap();
+        let trace = |sign: f64| {
+            let mut e = SymExpr::constant(DMatrix::from_element(1, 1, -sign));
+            for i in 0..3 {
+                e = e.plus(&SymExpr::scalar(x.index(i, i), DMatrix::from_element(1, 1, sign)));
+            }
+            e
+        };
+        p.psd("tr X >= 1", trace(1.0)).unwrap();
+        p.psd("tr X <= 1", trace(-1.0)).unwrap();
+        for j in 0..3 {
+            for i in 0..=j {
+                let w = if i == j { 1.0 } else { 2.0 };
+                p.add_objective(x.index(i, j), w * c[(i, j)]);
+            }
+        }
+        let sol = p.solve().unwrap();
+        let lambda_min = c.clone().symmetric_eigen().eigenvalues.min();
+        assert!((sol.objective - lambda_min).abs() < 1e-7, "{} vs {lambda_min}", sol.objective);
+        let xv = x.value(&sol.x);
+        assert!(((&c * &xv).trace() - lambda_min).abs() < 1e-7);
+    }
+
+    #[test]
+    fn lyapunov_lmi_recovers_a_known_bound() {
+        // max tr X s.t. A X + X Aᵀ + I ⪯ 0 ... is unbounded; instead min tr X s.t.
+        // A X + X Aᵀ + I ⪯ 0 has the Lyapunov solution A X + X Aᵀ + I = 0 for A = −I: X = I/2.
+        let a = -DMatrix::<f64>::identity(2, 2);
+        let mut p = Problem::new();
+        let x = p.sym_var(2);
+        p.psd("X >= 0", SymExpr::var(&x)).unwrap();
+        p.nsd(
+            "AX+XA'+I <= 0",
+            SymExpr::var(&x)
+                .lyapunov(&a)
+                .plus_constant(&DMatrix::identity(2, 2)),
+        )
+        .unwrap();
+        for i in 0..2 {
+            p.add_objective(x.index(i, i), 1.0);
+        }
+        let sol = p.solve().unwrap();
+        let xv = x.value(&sol.x);
+        assert!((xv - DMatrix::identity(2, 2) * 0.5).abs().max() < 1e-7);
+    }
+
+    #[test]
+    fn infeasible_lmis_are_reported_as_such() {
+        // X ⪰ I and X ⪯ −I cannot both hold.
+        let mut p = Problem::new();
+        let x = p.sym_var(2);
+        let id = DMatrix::<f64>::identity(2, 2);
+        p.psd("X >= I", SymExpr::var(&x).plus_constant(&(-&id))).unwrap();
+        p.nsd("X <= -I", SymExpr::var(&x).plus_constant(&id)).unwrap();
+        match p.solve() {
+            Err(LmiError::Infeasible { .. })
+            | Err(LmiError::SolverPanic { .. })
+            | Err(LmiError::NumericalFailure { .. }) => {}
+            other => panic!("expected infeasibility, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn asymmetric_constraints_are_refused() {
+        let mut p = Problem::new();
+        let m = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 0.0, 1.0]);
+        assert!(matches!(
+            p.psd("bad", SymExpr::constant(m)),
+            Err(LmiError::NotSymmetric { .. })
+        ));
+    }
+
+    #[test]
+    fn a_panic_inside_the_solver_becomes_an_error() {
+        let result = quietly(|| -> u32 { panic!("Eigval error") });
+        assert_eq!(result, Err("Eigval error".to_string()));
+    }
+}

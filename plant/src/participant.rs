@@ -1,0 +1,250 @@
+//! The plant as an FMU-style co-simulation unit.
+//!
+//! Over one communication step [t_k, t_k+1) the actuator force u_k is held (zero-order hold) and
+//! the state is integrated with `substeps` RK4 steps; the catenary stiffness k(s(t)) is evaluated
+//! at every RK4 stage time, so the plant sees the stiffness vary inside the step.
+
+use nalgebra::Vector4;
+use protocol::lifecycle::LifecycleState;
+use protocol::signals::PlantOutput;
+use protocol::{CoSimulation, Scenario, Snapshot, StepError};
+
+use crate::catenary::{Catenary, ConstantSpeed, TwoStiffness};
+use crate::integrator::rk4_step;
+use crate::model::Pantograph;
+
+const NAME: &str = "plant";
+
+/// The pantograph under a catenary: state, time grid and held input.
+pub struct Plant {
+    pantograph: Pantograph,
+    catenary: Box<dyn Catenary>,
+    motion: ConstantSpeed,
+    t0: f64,
+    h: f64,
+    substeps: u32,
+    step: u64,
+    state: Vector4<f64>,
+    actuation: f64,
+    lifecycle: LifecycleState,
+}
+
+impl Plant {
+    /// Instantiates the plant of a scenario at its initial state (communication point 0).
+    pub fn new(scenario: &Scenario) -> Plant {
+        Plant::with_catenary(
+            scenario,
+            Box::new(TwoStiffness::from_config(&scenario.catenary)),
+        )
+    }
+
+    /// Instantiates the plant of a scenario with a given catenary model.
+    pub fn with_catenary(scenario: &Scenario, catenary: Box<dyn Catenary>) -> Plant {
+        Plant {
+            pantograph: Pantograph::from_config(&scenario.pantograph),
+            catenary,
+            motion: ConstantSpeed {
+                speed: scenario.speed_mps(),
+            },
+            t0: 0.0,
+            h: scenario.simulation.step,
+            substeps: scenario.simulation.plant_substeps.max(1),
+            step: 0,
+            state: Vector4::from(scenario.pantograph.initial_state),
+            actuation: 0.0,
+            lifecycle: LifecycleState::Instantiated,
+        }
+    }
+
+    /// Time of communication point k: t0 + k·h, never accumulated.
+    #[inline]
+    pub fn time_of(&self, step: u64) -> f64 {
+        self.t0 + step as f64 * self.h
+    }
+
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    pub fn catenary(&self) -> &dyn Catenary {
+        self.catenary.as_ref()
+    }
+
+    #[inline]
+    fn stiffness_at(&self, t: f64) -> f64 {
+        self.catenary.stiffness(self.motion.position(t))
+    }
+}
+
+impl CoSimulation for Plant {
+    type Input = f64;
+    type Output = PlantOutput;
+
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn lifecycle(&self) -> LifecycleState {
+        self.lifecycle
+    }
+
+    fn set_lifecycle(&mut self, state: LifecycleState) {
+        self.lifecycle = state;
+    }
+
+    /// The actuator force u_k, held on [t_k, t_k+1).
+    #[inline]
+    fn set_inputs(&mut self, actuation: &f64) {
+        self.actuation = *actuation;
+    }
+
+    #[inline]
+    fn outputs(&self) -> PlantOutput {
+        let t = self.time_of(self.step);
+        let position = self.motion.position(t);
+        let stiffness = self.catenary.stiffness(position);
+        PlantOutput {
+            position,
+            stiffness,
+            force: stiffness * self.state[0],
+            state: self.state.into(),
+        }
+    }
+
+    fn do_step(&mut self, step: u64) -> Result<(), StepError> {
+        if self.lifecycle != LifecycleState::StepMode {
+            return Err(StepError::WrongState {
+                participant: NAME,
+                call: "do_step",
+                state: self.lifecycle.name(),
+            });
+        }
+        if step != self.step {
+            return Err(StepError::WrongStep {
+                participant: NAME,
+                expected: self.step,
+                got: step,
+            });
+        }
+        let n = self.substeps;
+        let dt = self.h / n as f64;
+        let u = self.actuation;
+        let pantograph = self.pantograph;
+        let mut z = self.state;
+        for j in 0..n {
+            // Substep start time from the integer grid, not accumulated.
+            let t = self.t0 + (step as f64 + j as f64 / n as f64) * self.h;
+            z = rk4_step(
+                |tau, z| pantograph.derivative(z, self.stiffness_at(tau), u),
+                t,
+                &z,
+                dt,
+            );
+        }
+        if !z.iter().all(|x| x.is_finite()) {
+            return Err(StepError::NonFinite {
+                participant: NAME,
+                quantity: "state",
+                step,
+            });
+        }
+        self.state = z;
+        self.step += 1;
+        Ok(())
+    }
+}
+
+impl Snapshot for Plant {
+    /// [step, x1, ẋ1, x2, ẋ2, u].
+    fn get_state(&self) -> Vec<f64> {
+        let mut v = vec![self.step as f64];
+        v.extend(self.state.iter());
+        v.push(self.actuation);
+        v
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), StepError> {
+        if state.len() != 6 {
+            return Err(StepError::BadSnapshot {
+                participant: NAME,
+                expected: 6,
+                got: state.len(),
+            });
+        }
+        self.step = state[0] as u64;
+        self.state = Vector4::new(state[1], state[2], state[3], state[4]);
+        self.actuation = state[5];
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> Scenario {
+        Scenario::from_toml_str(
+            include_str!("../../scenarios/paper.toml"),
+            std::path::Path::new("paper.toml"),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn static_equilibrium_under_constant_force() {
+        // With u constant the plant settles where the head spring balances k1 and k:
+        // frame: u = (b2 ẋ2 = 0) + k·x1 (whole chain carries u), so y = k·x1 → u on average.
+        let mut s = paper();
+        s.train.speed_kmh = 0.0; // frozen stiffness k = K0(1 + v)
+        let mut plant = Plant::new(&s);
+        plant.initialize().unwrap();
+        plant.set_inputs(&100.0);
+        for k in 0..40_000 {
+            plant.do_step(k).unwrap();
+        }
+        let out = plant.outputs();
+        assert!((out.force - 100.0).abs() < 1e-6, "{}", out.force);
+        let k = 5400.0;
+        assert!((out.state[0] - 100.0 / k).abs() < 1e-9);
+        assert!((out.state[2] - (100.0 / k + 100.0 / 10000.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn refuses_the_wrong_step_and_steps_before_initialisation() {
+        let mut plant = Plant::new(&paper());
+        assert!(matches!(
+            plant.do_step(0),
+            Err(StepError::WrongState { .. })
+        ));
+        plant.initialize().unwrap();
+        assert_eq!(
+            plant.do_step(3),
+            Err(StepError::WrongStep {
+                participant: "plant",
+                expected: 0,
+                got: 3
+            })
+        );
+    }
+
+    #[test]
+    fn snapshot_restores_the_trajectory_bit_for_bit() {
+        let mut plant = Plant::new(&paper());
+        plant.initialize().unwrap();
+        for k in 0..100 {
+            plant.set_inputs(&((k as f64).sin() * 50.0));
+            plant.do_step(k).unwrap();
+        }
+        let snap = plant.get_state();
+        let run = |plant: &mut Plant| {
+            for k in 100..200 {
+                plant.set_inputs(&((k as f64) * 0.1).cos());
+                plant.do_step(k).unwrap();
+            }
+            plant.outputs()
+        };
+        let first = run(&mut plant);
+        plant.set_state(&snap).unwrap();
+        assert_eq!(run(&mut plant), first);
+    }
+}
