@@ -1,1 +1,151 @@
+//! LMI synthesis of the PAC controller and observer (paper Section IV, ERRATA 6-13), with an
+//! a-posteriori check of every LMI and of the eigenvalue regions on the vertices and a grid.
 
+pub mod controller;
+mod linalg;
+pub mod observer;
+pub mod report;
+pub mod scaling;
+
+use std::time::Instant;
+
+use plant::{Pantograph, Polytope};
+use protocol::Scenario;
+
+pub use controller::ControllerDesign;
+pub use observer::ObserverDesign;
+pub use report::DesignReport;
+
+/// Strictness margin ε of every LMI, in the scaled coordinates where the matrix variable has a
+/// unit diagonal (so ε is relative to the solution's size).
+pub const MARGIN: f64 = 1e-5;
+
+/// Grid points on [K̲, K̄] for the a-posteriori checks.
+pub const GRID_POINTS: usize = 401;
+
+/// A failed a-posteriori check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    pub design: &'static str,
+    pub check: String,
+    pub at: String,
+    pub value: f64,
+    pub allowed: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DesignError {
+    #[error("{design} design: LMI {lmi}: {source}")]
+    Solve {
+        design: &'static str,
+        lmi: String,
+        #[source]
+        source: lmi::LmiError,
+    },
+    #[error("{} design rejected by the a-posteriori check `{}` at {}: value {:e}, required {}",
+        .0.design, .0.check, .0.at, .0.value, .0.allowed)]
+    Check(Check),
+}
+
+/// The smallest eigenvalue or largest eigenvalue of one LMI at the solution.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LmiMargin {
+    pub name: String,
+    /// Vertex stiffness, N/m, when the LMI belongs to a vertex.
+    pub stiffness: Option<f64>,
+    /// λ_max for "< 0" constraints, λ_min for "> 0" ones.
+    pub value: f64,
+    pub required: &'static str,
+}
+
+impl LmiMargin {
+    fn holds(&self) -> bool {
+        match self.required {
+            "< 0" => self.value < 0.0,
+            _ => self.value > 0.0,
+        }
+    }
+
+    fn require(&self, design: &'static str) -> Result<(), DesignError> {
+        if self.holds() {
+            return Ok(());
+        }
+        Err(DesignError::Check(Check {
+            design,
+            check: self.name.clone(),
+            at: self
+                .stiffness
+                .map_or("the solution".to_string(), |k| format!("k = {k} N/m")),
+            value: self.value,
+            allowed: self.required.to_string(),
+        }))
+    }
+}
+
+/// What the solver said about the final solve.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SolveInfo {
+    pub status: String,
+    pub iterations: u32,
+    pub solver_ms: f64,
+}
+
+impl From<&lmi::Solution> for SolveInfo {
+    fn from(s: &lmi::Solution) -> Self {
+        SolveInfo {
+            status: s.status.clone(),
+            iterations: s.iterations,
+            solver_ms: s.solve_seconds * 1e3,
+        }
+    }
+}
+
+/// Controller and observer of one scenario.
+#[derive(Debug, Clone)]
+pub struct Design {
+    pub polytope: Polytope,
+    pub controller: ControllerDesign,
+    pub observer: ObserverDesign,
+    /// Wall time of the whole design (both syntheses and their checks), ms.
+    pub solve_ms: f64,
+}
+
+/// Designs controller and observer for a scenario's pantograph and catenary bounds.
+pub fn design(scenario: &Scenario) -> Result<Design, DesignError> {
+    let (k_min, k_max) = scenario.stiffness_bounds();
+    design_for(scenario, Polytope::new(k_min, k_max))
+}
+
+/// Designs for explicitly given stiffness bounds (e.g. derived from a stiffness map).
+pub fn design_for(scenario: &Scenario, polytope: Polytope) -> Result<Design, DesignError> {
+    let start = Instant::now();
+    let pantograph = Pantograph::from_config(&scenario.pantograph);
+    let (c, o) = (&scenario.controller, &scenario.observer);
+    // The two syntheses are independent: run them side by side.
+    let (controller, observer) = std::thread::scope(|scope| {
+        let observer = scope.spawn(|| {
+            observer::synthesize(
+                &pantograph,
+                &polytope,
+                scenario.catenary.k0,
+                o.gamma,
+                o.form,
+                GRID_POINTS,
+            )
+        });
+        let controller =
+            controller::synthesize(&pantograph, &polytope, c.alpha, c.beta, GRID_POINTS);
+        let observer = observer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (controller, observer)
+    });
+    let (controller, observer) = (controller?, observer?);
+    Ok(Design {
+        polytope,
+        controller,
+        observer,
+        solve_ms: start.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -306,6 +306,8 @@ impl Problem {
         let p = CscMatrix::zeros((self.n_vars, self.n_vars));
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
+            // Our cones are small and dense: a chordal decomposition only costs analysis time.
+            .chordal_decomposition_enable(false)
             .build()
             .map_err(|e| LmiError::Setup {
                 message: e.to_string(),

@@ -1,0 +1,225 @@
+//! State feedback with integral action: LMIs (10) on the augmented system (9).
+//!
+//! Find X ≻ 0 with, at both vertices i, α-stability and β-boundedness of the closed loop:
+//!   F_i X + X F_iᵀ − G Gᵀ ≺ −2α X   and   F_i X + X F_iᵀ − G Gᵀ ≻ −2β X,
+//! then K = ½·Gᵀ X⁻¹ and u = −K·[z; w] (Proposition 1). The LMIs are affine in k, so the vertices
+//! certify every frozen k in [K̲, K̄] and, through the common X, any variation of k(t) (ERRATA 8).
+//!
+//! Objective: maximise tr(X_s) in the scaled coordinates (see `scaling`), i.e. the smallest
+//! gain that meets the region; strictness is a margin ε·I on every inequality.
+
+use nalgebra::{DMatrix, DVector, RowVector5};
+use plant::{Pantograph, Polytope};
+use protocol::ControllerGains;
+
+use crate::linalg::{dyn_of, eigenvalues, real_range, spd_inverse, sym_eig_range};
+use crate::scaling::{balance, diag, spectral_radius};
+use crate::{Check, DesignError, LmiMargin, SolveInfo, MARGIN};
+
+/// Result of the controller synthesis, with its verification.
+#[derive(Debug, Clone)]
+pub struct ControllerDesign {
+    pub gains: ControllerGains,
+    /// X in original units.
+    pub x: DMatrix<f64>,
+    /// Diagonal of the final scaling T (z_s = T·z).
+    pub scaling: Vec<f64>,
+    /// Eigenvalue range of the scaled X_s = T X T.
+    pub x_scaled_eigen: (f64, f64),
+    pub solver: SolveInfo,
+    pub lmi_margins: Vec<LmiMargin>,
+    /// Closed-loop eigenvalues at K̲ and K̄.
+    pub vertex_eigenvalues: [Vec<[f64; 2]>; 2],
+    /// (min, max) real part of the closed-loop eigenvalues over the grid.
+    pub grid_real_part: (f64, f64),
+    pub grid_points: usize,
+}
+
+struct Data {
+    f: [DMatrix<f64>; 2],
+    g: DMatrix<f64>,
+}
+
+impl Data {
+    fn scaled(&self, t: &DVector<f64>) -> Data {
+        let (tm, ti) = (diag(t), diag(&t.map(|x| 1.0 / x)));
+        Data {
+            f: [&tm * &self.f[0] * &ti, &tm * &self.f[1] * &ti],
+            g: &tm * &self.g,
+        }
+    }
+}
+
+pub fn synthesize(
+    pantograph: &Pantograph,
+    polytope: &Polytope,
+    alpha: f64,
+    beta: f64,
+    grid_points: usize,
+) -> Result<ControllerDesign, DesignError> {
+    let data = Data {
+        f: [0, 1].map(|i| dyn_of(&pantograph.augmented_a(polytope.vertex(i)))),
+        g: dyn_of(&pantograph.augmented_b()),
+    };
+    let k_mid = 0.5 * (polytope.k_min + polytope.k_max);
+
+    // Stage 1: balance A at the mean stiffness; scale w so its row (−k·x1) has the size of the
+    // dynamics' spectral radius.
+    let a_mid = dyn_of(&pantograph.a(k_mid));
+    let d = balance(&a_mid);
+    let a_bal = diag(&d.map(|x| 1.0 / x)) * &a_mid * diag(&d);
+    let rho = spectral_radius(&a_bal).max(f64::MIN_POSITIVE);
+    let t_x1 = 1.0 / d[0];
+    let shape = DVector::from_vec(vec![t_x1, 1.0 / d[1], 1.0 / d[2], 1.0 / d[3], rho * t_x1 / k_mid]);
+    // Overall size: X_s scales with c² and, at the α bound, X ~ GGᵀ/(2α); pick c so that X_s is
+    // of order one. A common factor does not change the design (tr(c²X_s) has the same argmax).
+    let g_s = data.g.component_mul(&shape).norm();
+    let t = shape * ((2.0 * alpha.max(1.0)).sqrt() / g_s);
+
+    let (x_s, solver) = solve_scaled(&data.scaled(&t), alpha, beta)?;
+
+    // Back to original units: X = T⁻¹ X_s T⁻¹, K = ½ Gᵀ X⁻¹ = ½ G_sᵀ X_s⁻¹ T.
+    let scaled = data.scaled(&t);
+    let x_s_inv = spd_inverse(&x_s).ok_or_else(|| DesignError::Check(Check {
+        design: "controller",
+        check: "X > 0".into(),
+        at: "scaled coordinates".into(),
+        value: sym_eig_range(&x_s).0,
+        allowed: "> 0".into(),
+    }))?;
+    let k_s = scaled.g.transpose() * &x_s_inv * 0.5;
+    let k_row = k_s * diag(&t);
+    let gain = RowVector5::from_iterator(k_row.iter().copied());
+    let t_inv = diag(&t.map(|x| 1.0 / x));
+    let x = &t_inv * &x_s * &t_inv;
+
+    // A-posteriori verification, independent of the solver's status word (ERRATA 11).
+    let x_scaled_eigen = sym_eig_range(&x_s);
+    let mut lmi_margins = vec![LmiMargin {
+        name: "X > 0 (scaled)".into(),
+        stiffness: None,
+        value: x_scaled_eigen.0,
+        required: "> 0",
+    }];
+    for (i, f) in scaled.f.iter().enumerate() {
+        let m = f * &x_s + &x_s * f.transpose() - &scaled.g * scaled.g.transpose();
+        let upper = sym_eig_range(&(&m + &x_s * (2.0 * alpha))).1;
+        let lower = sym_eig_range(&(&m + &x_s * (2.0 * beta))).0;
+        let k = polytope.vertex(i);
+        lmi_margins.push(LmiMargin {
+            name: format!("(10) FX+XF'-GG'+2aX < 0, vertex {}", i + 1),
+            stiffness: Some(k),
+            value: upper,
+            required: "< 0",
+        });
+        lmi_margins.push(LmiMargin {
+            name: format!("(10) FX+XF'-GG'+2bX > 0, vertex {}", i + 1),
+            stiffness: Some(k),
+            value: lower,
+            required: "> 0",
+        });
+    }
+    for m in &lmi_margins {
+        m.require("controller")?;
+    }
+
+    let region = |k: f64| eigenvalues(&dyn_of(&pantograph.closed_loop(k, &gain)));
+    let vertex_eigenvalues = [region(polytope.k_min), region(polytope.k_max)];
+    let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
+    for k in polytope.grid(grid_points) {
+        let (lo, hi) = real_range(&region(k));
+        for (value, ok) in [(hi, hi <= -alpha), (lo, lo >= -beta)] {
+            if !ok {
+                return Err(DesignError::Check(Check {
+                    design: "controller",
+                    check: "closed-loop eigenvalue region".into(),
+                    at: format!("k = {k} N/m"),
+                    value,
+                    allowed: format!("real part in [-{beta}, -{alpha}]"),
+                }));
+            }
+        }
+        grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
+    }
+
+    Ok(ControllerDesign {
+        gains: ControllerGains {
+            k: [gain[0], gain[1], gain[2], gain[3], gain[4]],
+        },
+        x,
+        scaling: t.iter().copied().collect(),
+        x_scaled_eigen,
+        solver,
+        lmi_margins,
+        vertex_eigenvalues,
+        grid_real_part,
+        grid_points: grid_points.max(2),
+    })
+}
+
+/// One solve of (10) in scaled coordinates: returns X_s.
+fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
+    let n = 5;
+    // The LMIs are homogeneous in (X, GGᵀ): the solution's size is set by GGᵀ, so is ε.
+    let ggt = &d.g * d.g.transpose();
+    let eye = DMatrix::<f64>::identity(n, n) * (MARGIN * ggt.norm());
+    let build = |which: &[usize]| -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
+        let mut p = lmi::Problem::new();
+        let x = p.sym_var(n);
+        let xe = lmi::SymExpr::var(&x);
+        p.psd("X > 0", xe.plus_constant(&(-&eye)))?;
+        for &c in which {
+            let (i, upper) = (c / 2, c % 2 == 0);
+            let m = xe.lyapunov(&d.f[i]).plus_constant(&(-&ggt));
+            if upper {
+                p.nsd(
+                    CONSTRAINTS[c],
+                    m.plus(&xe.scale(2.0 * alpha)).plus_constant(&eye),
+                )?;
+            } else {
+                p.psd(
+                    CONSTRAINTS[c],
+                    m.plus(&xe.scale(2.0 * beta)).plus_constant(&(-&eye)),
+                )?;
+            }
+        }
+        p.maximize_trace(&x);
+        Ok((p, x))
+    };
+    let all = [0, 1, 2, 3];
+    let (problem, x) = build(&all).map_err(|source| DesignError::Solve {
+        design: "controller",
+        lmi: "(10)".into(),
+        source,
+    })?;
+    match problem.solve() {
+        Ok(sol) => Ok((x.value(&sol.x), SolveInfo::from(&sol))),
+        Err(source) => {
+            // Name the culprit: the first LMI that cannot hold even alone (with X > 0).
+            let culprit = all
+                .iter()
+                .find(|&&c| {
+                    build(&[c]).map_or(false, |(p, _)| {
+                        matches!(
+                            p.solve(),
+                            Err(lmi::LmiError::Infeasible { .. } | lmi::LmiError::SolverPanic { .. })
+                        )
+                    })
+                })
+                .map(|&c| CONSTRAINTS[c].to_string())
+                .unwrap_or_else(|| "(10), the four vertex LMIs jointly".to_string());
+            Err(DesignError::Solve {
+                design: "controller",
+                lmi: culprit,
+                source,
+            })
+        }
+    }
+}
+
+const CONSTRAINTS: [&str; 4] = [
+    "(10) F1X+XF1'-GG' < -2aX at vertex 1 (K_min)",
+    "(10) F1X+XF1'-GG' > -2bX at vertex 1 (K_min)",
+    "(10) F2X+XF2'-GG' < -2aX at vertex 2 (K_max)",
+    "(10) F2X+XF2'-GG' > -2bX at vertex 2 (K_max)",
+];

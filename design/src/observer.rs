@@ -1,0 +1,257 @@
+//! Observer LMIs (14) with decay rate γ, in the paper's form or the normalised form (ERRATA 7).
+//!
+//! Find P ≻ 0 with Aᵢᵀ P + P Aᵢ − CᵢᵀCᵢ ≺ −2γ P at both vertices; then Lᵢ = ½·P⁻¹ Cᵢᵀ makes
+//! (Aᵢ − LᵢCᵢ)ᵀP + P(Aᵢ − LᵢCᵢ) ≺ −2γP: the estimation error decays at rate ≥ γ at each vertex.
+//! - paper: Cᵢ = [Kᵢ 0 0 0]. Between the vertices L(μ)C(k) = ½P⁻¹k²e1e1ᵀ is quadratic in k, so
+//!   the vertices do not certify the interior; it is checked on the grid and reported.
+//! - normalized: measurement K0·y/k, C = [K0 0 0 0] at both vertices. The LMIs are then affine
+//!   in k and certify every k(t) in [K̲, K̄], however fast it varies.
+//!
+//! Objective: maximise tr(P_s) in scaled coordinates: the smallest gains that certify γ.
+
+use nalgebra::{DMatrix, DVector, RowVector4};
+use plant::{Pantograph, Polytope};
+use protocol::scenario::ObserverForm;
+use protocol::ObserverGains;
+
+use crate::linalg::{dyn_of, eigenvalues, real_range, spd_inverse, sym_eig_range};
+use crate::scaling::{balance, diag};
+use crate::{Check, DesignError, LmiMargin, SolveInfo, MARGIN};
+
+#[derive(Debug, Clone)]
+pub struct ObserverDesign {
+    pub form: ObserverForm,
+    pub gains: ObserverGains,
+    /// P in original units.
+    pub p: DMatrix<f64>,
+    pub scaling: Vec<f64>,
+    pub p_scaled_eigen: (f64, f64),
+    pub solver: SolveInfo,
+    pub lmi_margins: Vec<LmiMargin>,
+    /// Error-dynamics eigenvalues at K̲ and K̄.
+    pub vertex_eigenvalues: [Vec<[f64; 2]>; 2],
+    /// (min, max) real part of the error-dynamics eigenvalues over the grid.
+    pub grid_real_part: (f64, f64),
+    /// max over the grid of λ_max((A−LC)ᵀP + P(A−LC) + 2γP) in scaled coordinates: < 0 certifies
+    /// decay rate γ at every frozen k of the grid.
+    pub grid_lmi_margin: f64,
+    pub grid_points: usize,
+}
+
+impl ObserverDesign {
+    /// Whether the decay rate γ holds on the whole grid (always true for the normalised form).
+    pub fn grid_certified(&self) -> bool {
+        self.grid_lmi_margin < 0.0
+    }
+}
+
+/// Output row C used by the error dynamics at stiffness k.
+fn c_row(form: ObserverForm, k: f64, k0: f64) -> RowVector4<f64> {
+    match form {
+        ObserverForm::Paper => Pantograph::c(k),
+        ObserverForm::Normalized => Pantograph::c(k0),
+    }
+}
+
+pub fn synthesize(
+    pantograph: &Pantograph,
+    polytope: &Polytope,
+    k0: f64,
+    gamma: f64,
+    form: ObserverForm,
+    grid_points: usize,
+) -> Result<ObserverDesign, DesignError> {
+    let a = [0, 1].map(|i| dyn_of(&pantograph.a(polytope.vertex(i))));
+    let c = [0, 1].map(|i| dyn_of(&c_row(form, polytope.vertex(i), k0)));
+
+    // Scaling: balancing of A at the mean stiffness.
+    let k_mid = 0.5 * (polytope.k_min + polytope.k_max);
+    let shape = balance(&dyn_of(&pantograph.a(k_mid))).map(|x| 1.0 / x);
+    // Overall size: P_s scales with 1/c² and P ~ CᵀC/(2γ); pick c so that P_s is of order one
+    // (a common factor leaves the design unchanged).
+    let c_s = (0..2)
+        .map(|i| c[i].component_div(&shape.transpose()).norm())
+        .fold(0.0, f64::max);
+    let t = shape * (c_s / (2.0 * gamma.max(1.0)).sqrt());
+    let (p_s, solver) = solve_scaled(&a, &c, &t, gamma)?;
+
+    // e_s = T e: P = T P_s T, L = T⁻¹ L_s with L_s = ½ P_s⁻¹ C_sᵀ and C_s = C T⁻¹.
+    let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));
+    let p_s_inv = spd_inverse(&p_s).ok_or_else(|| DesignError::Check(Check {
+        design: "observer",
+        check: "P > 0".into(),
+        at: "scaled coordinates".into(),
+        value: sym_eig_range(&p_s).0,
+        allowed: "> 0".into(),
+    }))?;
+    let gain_of = |c: &DMatrix<f64>| -> [f64; 4] {
+        let c_s = c * &ti;
+        let l = &ti * (&p_s_inv * c_s.transpose() * 0.5);
+        [l[0], l[1], l[2], l[3]]
+    };
+    let gains = match form {
+        ObserverForm::Paper => ObserverGains::Paper([gain_of(&c[0]), gain_of(&c[1])]),
+        ObserverForm::Normalized => ObserverGains::Normalized(gain_of(&c[0])),
+    };
+    let p = &tm * &p_s * &tm;
+
+    // Error dynamics at frozen k: A(k) − L(k)·C(k), with the scheduled gain of the paper form.
+    let error_matrix = |k: f64| -> DMatrix<f64> {
+        let (l, c) = match &gains {
+            ObserverGains::Paper([l1, l2]) => {
+                let (mu1, mu2) = polytope.weights(k);
+                let l: Vec<f64> = (0..4).map(|j| mu1 * l1[j] + mu2 * l2[j]).collect();
+                (l, Pantograph::c(k))
+            }
+            ObserverGains::Normalized(l) => (l.to_vec(), Pantograph::c(k0)),
+        };
+        dyn_of(&pantograph.a(k)) - DMatrix::from_vec(4, 1, l) * dyn_of(&c)
+    };
+    // The Lyapunov decay LMI of the error dynamics in scaled coordinates.
+    let decay_lmi = |k: f64| -> f64 {
+        let acl_s = &tm * error_matrix(k) * &ti;
+        sym_eig_range(&(acl_s.transpose() * &p_s + &p_s * &acl_s + &p_s * (2.0 * gamma))).1
+    };
+
+    let p_scaled_eigen = sym_eig_range(&p_s);
+    let mut lmi_margins = vec![LmiMargin {
+        name: "P > 0 (scaled)".into(),
+        stiffness: None,
+        value: p_scaled_eigen.0,
+        required: "> 0",
+    }];
+    for i in 0..2 {
+        let k = polytope.vertex(i);
+        lmi_margins.push(LmiMargin {
+            name: format!("(14) (A-LC)'P+P(A-LC)+2gP < 0, vertex {}", i + 1),
+            stiffness: Some(k),
+            value: decay_lmi(k),
+            required: "< 0",
+        });
+    }
+    for m in &lmi_margins {
+        m.require("observer")?;
+    }
+
+    let vertex_eigenvalues = [0, 1].map(|i| eigenvalues(&error_matrix(polytope.vertex(i))));
+    for (i, eigs) in vertex_eigenvalues.iter().enumerate() {
+        let hi = real_range(eigs).1;
+        if hi > -gamma {
+            return Err(DesignError::Check(Check {
+                design: "observer",
+                check: "error decay rate at the vertex".into(),
+                at: format!("vertex {} (k = {} N/m)", i + 1, polytope.vertex(i)),
+                value: hi,
+                allowed: format!("real part <= -{gamma}"),
+            }));
+        }
+    }
+    let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut grid_lmi_margin = f64::NEG_INFINITY;
+    for k in polytope.grid(grid_points) {
+        let (lo, hi) = real_range(&eigenvalues(&error_matrix(k)));
+        grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
+        grid_lmi_margin = grid_lmi_margin.max(decay_lmi(k));
+        // Between the vertices only the normalised form is guaranteed the rate γ; the paper form
+        // must at least be stable there, and its grid margin is reported.
+        let (ok, allowed) = match form {
+            ObserverForm::Normalized => (hi <= -gamma, format!("real part <= -{gamma}")),
+            ObserverForm::Paper => (hi < 0.0, "real part < 0".to_string()),
+        };
+        if !ok {
+            return Err(DesignError::Check(Check {
+                design: "observer",
+                check: "error dynamics on the grid".into(),
+                at: format!("k = {k} N/m"),
+                value: hi,
+                allowed,
+            }));
+        }
+    }
+    if form == ObserverForm::Normalized && grid_lmi_margin >= 0.0 {
+        return Err(DesignError::Check(Check {
+            design: "observer",
+            check: "decay LMI on the grid (normalized form)".into(),
+            at: format!("{grid_points} points of [K_min, K_max]"),
+            value: grid_lmi_margin,
+            allowed: "< 0".into(),
+        }));
+    }
+
+    Ok(ObserverDesign {
+        form,
+        gains,
+        p,
+        scaling: t.iter().copied().collect(),
+        p_scaled_eigen,
+        solver,
+        lmi_margins,
+        vertex_eigenvalues,
+        grid_real_part,
+        grid_lmi_margin,
+        grid_points: grid_points.max(2),
+    })
+}
+
+fn solve_scaled(
+    a: &[DMatrix<f64>; 2],
+    c: &[DMatrix<f64>; 2],
+    t: &DVector<f64>,
+    gamma: f64,
+) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
+    let (tm, ti) = (diag(t), diag(&t.map(|x| 1.0 / x)));
+    let a_s = [&tm * &a[0] * &ti, &tm * &a[1] * &ti];
+    let c_s = [&c[0] * &ti, &c[1] * &ti];
+    // Homogeneous in (P, CᵀC): the solution's size, and so ε, is set by CᵀC.
+    let scale = c_s.iter().map(|c| (c.transpose() * c).norm()).fold(0.0, f64::max);
+    let eye = DMatrix::<f64>::identity(4, 4) * (MARGIN * scale);
+    let build = |which: &[usize]| -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
+        let mut p = lmi::Problem::new();
+        let x = p.sym_var(4);
+        let pe = lmi::SymExpr::var(&x);
+        p.psd("P > 0", pe.plus_constant(&(-&eye)))?;
+        for &i in which {
+            let ctc = c_s[i].transpose() * &c_s[i];
+            p.nsd(
+                CONSTRAINTS[i],
+                pe.lyapunov(&a_s[i].transpose())
+                    .plus(&pe.scale(2.0 * gamma))
+                    .plus_constant(&(-ctc + &eye)),
+            )?;
+        }
+        p.maximize_trace(&x);
+        Ok((p, x))
+    };
+    let (problem, x) = build(&[0, 1]).map_err(|source| DesignError::Solve {
+        design: "observer",
+        lmi: "(14)".into(),
+        source,
+    })?;
+    match problem.solve() {
+        Ok(sol) => Ok((x.value(&sol.x), SolveInfo::from(&sol))),
+        Err(source) => {
+            let culprit = [0, 1]
+                .iter()
+                .find(|&&i| {
+                    build(&[i]).map_or(false, |(p, _)| {
+                        matches!(
+                            p.solve(),
+                            Err(lmi::LmiError::Infeasible { .. } | lmi::LmiError::SolverPanic { .. })
+                        )
+                    })
+                })
+                .map(|&i| CONSTRAINTS[i].to_string())
+                .unwrap_or_else(|| "(14), both vertex LMIs jointly".to_string());
+            Err(DesignError::Solve {
+                design: "observer",
+                lmi: culprit,
+                source,
+            })
+        }
+    }
+}
+
+const CONSTRAINTS: [&str; 2] = [
+    "(14) A1'P+PA1-C1'C1 < -2gP at vertex 1 (K_min)",
+    "(14) A2'P+PA2-C2'C2 < -2gP at vertex 2 (K_max)",
+];

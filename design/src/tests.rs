@@ -1,0 +1,186 @@
+//! Design checks against independent computations from the returned gains.
+
+use nalgebra::{Matrix4, Matrix5, RowVector5, Vector4};
+use plant::Pantograph;
+use protocol::scenario::ObserverForm;
+use protocol::{ObserverGains, Scenario};
+
+use crate::{design, DesignError, DesignReport};
+
+fn paper() -> Scenario {
+    Scenario::from_toml_str(
+        include_str!("../../scenarios/paper.toml"),
+        std::path::Path::new("paper.toml"),
+    )
+    .unwrap()
+}
+
+/// Closed-loop augmented matrix built from scratch (not through the plant crate's helper).
+fn closed_loop(s: &Scenario, k: f64, gain: &[f64; 5]) -> Matrix5<f64> {
+    let p = &s.pantograph;
+    let mut f = Matrix5::zeros();
+    f[(0, 1)] = 1.0;
+    f[(1, 0)] = -(p.k1 + k) / p.m1;
+    f[(1, 1)] = -p.b1 / p.m1;
+    f[(1, 2)] = p.k1 / p.m1;
+    f[(1, 3)] = p.b1 / p.m1;
+    f[(2, 3)] = 1.0;
+    f[(3, 0)] = p.k1 / p.m2;
+    f[(3, 1)] = p.b1 / p.m2;
+    f[(3, 2)] = -p.k1 / p.m2;
+    f[(3, 3)] = -(p.b1 + p.b2) / p.m2;
+    f[(4, 0)] = -k;
+    let g = nalgebra::Vector5::new(0.0, 0.0, 0.0, 1.0 / p.m2, 0.0);
+    f - g * RowVector5::from_row_slice(gain)
+}
+
+fn real_parts(m: nalgebra::DMatrix<f64>) -> Vec<f64> {
+    m.complex_eigenvalues().iter().map(|l| l.re).collect()
+}
+
+fn dynamic<const N: usize>(m: nalgebra::SMatrix<f64, N, N>) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_column_slice(N, N, m.as_slice())
+}
+
+fn stiffness_grid(s: &Scenario, n: usize) -> Vec<f64> {
+    let (lo, hi) = s.stiffness_bounds();
+    (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()
+}
+
+#[test]
+fn controller_places_every_frozen_closed_loop_in_the_region() {
+    let s = paper();
+    let d = design(&s).unwrap();
+    let (alpha, beta) = (s.controller.alpha, s.controller.beta);
+    // Denser than the design's own grid, and computed independently.
+    for k in stiffness_grid(&s, 1001) {
+        for re in real_parts(dynamic(closed_loop(&s, k, &d.controller.gains.k))) {
+            assert!(re <= -alpha && re >= -beta, "Re λ = {re} at k = {k}");
+        }
+    }
+    let (lo, hi) = d.controller.grid_real_part;
+    assert!(lo >= -beta && hi <= -alpha);
+    assert_eq!(d.controller.vertex_eigenvalues[0].len(), 5);
+}
+
+#[test]
+fn gain_is_half_g_transpose_x_inverse() {
+    // Proposition 1: K = ½ Gᵀ X⁻¹, checked in original units.
+    let s = paper();
+    let d = design(&s).unwrap();
+    let x = d.controller.x.clone();
+    let g = nalgebra::DVector::from_vec(vec![0.0, 0.0, 0.0, 1.0 / s.pantograph.m2, 0.0]);
+    let k = x.clone().lu().solve(&(g * 0.5)).unwrap();
+    for i in 0..5 {
+        let rel = (k[i] - d.controller.gains.k[i]).abs() / k[i].abs().max(1e-12);
+        assert!(rel < 1e-6, "K[{i}]: {} vs {}", k[i], d.controller.gains.k[i]);
+    }
+}
+
+fn observer_error_matrix(s: &Scenario, gains: &ObserverGains, k: f64) -> Matrix4<f64> {
+    let p = Pantograph::from_config(&s.pantograph);
+    let (lo, hi) = s.stiffness_bounds();
+    let e1 = nalgebra::RowVector4::new(1.0, 0.0, 0.0, 0.0);
+    match gains {
+        ObserverGains::Paper([l1, l2]) => {
+            let mu1 = (hi - k) / (hi - lo);
+            let l = Vector4::from(*l1) * mu1 + Vector4::from(*l2) * (1.0 - mu1);
+            p.a(k) - l * e1 * k
+        }
+        ObserverGains::Normalized(l) => p.a(k) - Vector4::from(*l) * e1 * s.catenary.k0,
+    }
+}
+
+#[test]
+fn paper_observer_decays_at_gamma_at_the_vertices() {
+    let s = paper();
+    let d = design(&s).unwrap();
+    let (lo, hi) = s.stiffness_bounds();
+    for k in [lo, hi] {
+        for re in real_parts(dynamic(observer_error_matrix(&s, &d.observer.gains, k))) {
+            assert!(re <= -s.observer.gamma, "Re λ = {re} at vertex k = {k}");
+        }
+    }
+    // Between the vertices the paper form is not guaranteed; for Table 1 it holds (ERRATA 7).
+    assert!(d.observer.grid_certified(), "{}", d.observer.grid_lmi_margin);
+}
+
+#[test]
+fn normalized_observer_is_certified_on_the_whole_polytope() {
+    let mut s = paper();
+    s.observer.form = ObserverForm::Normalized;
+    let d = design(&s).unwrap();
+    assert!(matches!(d.observer.gains, ObserverGains::Normalized(_)));
+    assert!(d.observer.grid_certified());
+    for k in stiffness_grid(&s, 1001) {
+        for re in real_parts(dynamic(observer_error_matrix(&s, &d.observer.gains, k))) {
+            assert!(re <= -s.observer.gamma, "Re λ = {re} at k = {k}");
+        }
+    }
+}
+
+#[test]
+fn the_design_is_reproducible_bit_for_bit() {
+    let s = paper();
+    let (a, b) = (design(&s).unwrap(), design(&s).unwrap());
+    assert_eq!(a.controller.gains, b.controller.gains);
+    assert_eq!(a.observer.gains, b.observer.gains);
+}
+
+#[test]
+fn infeasible_observer_rate_is_reported_with_the_lmi() {
+    // The largest feasible γ for Table 1 is about 80 (ERRATA 6).
+    let mut s = paper();
+    s.observer.gamma = 200.0;
+    match design(&s) {
+        Err(DesignError::Solve { design, lmi, .. }) => {
+            assert_eq!(design, "observer");
+            assert!(lmi.contains("(14)"), "{lmi}");
+        }
+        other => panic!("expected an observer solve error, got {other:?}"),
+    }
+}
+
+#[test]
+fn infeasible_controller_region_is_reported_with_the_lmi() {
+    // A region narrower than the stiffness variation allows cannot be met with one gain.
+    let mut s = paper();
+    s.controller.alpha = 49.0;
+    s.controller.beta = 50.0;
+    match design(&s) {
+        Err(DesignError::Solve { design, lmi, .. }) => {
+            assert_eq!(design, "controller");
+            assert!(lmi.contains("(10)"), "{lmi}");
+        }
+        Err(DesignError::Check(c)) => assert_eq!(c.design, "controller"),
+        Ok(_) => panic!("a one-wide region must not be met"),
+    }
+}
+
+#[test]
+fn report_json_has_the_documented_fields() {
+    let s = paper();
+    let d = design(&s).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&DesignReport::new("paper", &s, &d).to_json()).unwrap();
+    assert_eq!(json["controller"]["K"].as_array().unwrap().len(), 5);
+    assert_eq!(json["controller"]["vertex_eigenvalues"].as_array().unwrap().len(), 2);
+    assert_eq!(json["controller"]["vertex_eigenvalues"][0][0].as_array().unwrap().len(), 2);
+    assert!(json["controller"]["grid_real_part"]["min"].is_number());
+    assert_eq!(json["observer"]["form"], "paper");
+    let l = json["observer"]["L"].as_array().unwrap();
+    assert_eq!(l.len(), 2);
+    assert_eq!(l[0].as_array().unwrap().len(), 4);
+    assert!(json["observer"]["grid_real_part"]["max"].is_number());
+    assert!(json["solve_ms"].is_number());
+}
+
+#[test]
+fn gamma_zero_reproduces_the_papers_weak_observer() {
+    // ERRATA 6: with γ = 0 the trace-maximising observer is nearly open loop (slowest ≈ −1.9).
+    let mut s = paper();
+    s.observer.gamma = 0.0;
+    let d = design(&s).unwrap();
+    let slowest = d.observer.grid_real_part.1;
+    assert!(slowest > -5.0 && slowest < 0.0, "slowest observer mode {slowest}");
+}
