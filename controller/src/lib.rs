@@ -1,6 +1,10 @@
 //! The contact-force controller: LMI state feedback on the estimate with integral action
-//! (eqs. 8-10): u_k = −K·[ẑ_k; w_k], then w advances over [t_k, t_k+1) with the held sample,
-//! w_k+1 = w_k + h·(y_d − y_k) (exact integral of the zero-order-held measurement).
+//! (eqs. 8-10), u_k = −K·[ẑ_k; w_k].
+//!
+//! The integrator w(t) = ∫ (y_d − y) dt is completed at each sample with the trapezoidal rule,
+//! w_k = w_k−1 + h·(y_d − (y_k−1 + y_k)/2): the exact integral of the linearly interpolated
+//! measurement, as the observer uses it. Over a period of a periodic force the trapezoid and
+//! the sample mean coincide, so integral action still drives the mean of the samples y_k to y_d.
 
 use nalgebra::Vector5;
 use protocol::lifecycle::LifecycleState;
@@ -14,7 +18,10 @@ pub struct Controller {
     target: f64,
     h: f64,
     step: u64,
+    /// w at the last committed communication point.
     integral: f64,
+    /// y at the last committed communication point.
+    last_force: f64,
     input: ControllerInput,
     lifecycle: LifecycleState,
 }
@@ -27,12 +34,25 @@ impl Controller {
             h: scenario.simulation.step,
             step: 0,
             integral: 0.0,
+            last_force: 0.0,
             input: ControllerInput {
                 estimate: scenario.observer.initial_estimate,
                 force: 0.0,
             },
             lifecycle: LifecycleState::Instantiated,
         }
+    }
+}
+
+impl Controller {
+    /// w_k from the committed w_k−1, y_k−1 and the current y_k.
+    #[inline]
+    fn integral_now(&self) -> f64 {
+        if self.step == 0 {
+            return self.integral;
+        }
+        let mean_force = 0.5 * (self.last_force + self.input.force);
+        self.integral + self.h * (self.target - mean_force)
     }
 }
 
@@ -57,14 +77,16 @@ impl CoSimulation for Controller {
         self.input = *input;
     }
 
-    /// u_k from the estimate set for this communication point (direct feedthrough).
+    /// u_k from the estimate and force set for this communication point (direct feedthrough).
     #[inline]
     fn outputs(&self) -> ControllerOutput {
+        let w = self.integral_now();
         let [z1, z2, z3, z4] = self.input.estimate;
-        let augmented = Vector5::new(z1, z2, z3, z4, self.integral);
+        let augmented = Vector5::new(z1, z2, z3, z4, w);
         ControllerOutput {
-            actuation: -self.gain.dot(&augmented),
-            integral: self.integral,
+            // 0 − x rather than −x: a zero command is +0, not −0, in every output.
+            actuation: 0.0 - self.gain.dot(&augmented),
+            integral: w,
         }
     }
 
@@ -83,7 +105,7 @@ impl CoSimulation for Controller {
                 got: step,
             });
         }
-        let next = self.integral + self.h * (self.target - self.input.force);
+        let next = self.integral_now();
         if !next.is_finite() {
             return Err(StepError::NonFinite {
                 participant: NAME,
@@ -92,34 +114,29 @@ impl CoSimulation for Controller {
             });
         }
         self.integral = next;
+        self.last_force = self.input.force;
         self.step += 1;
         Ok(())
     }
 }
 
 impl Snapshot for Controller {
-    /// [step, w, ẑ1..ẑ4, y].
+    /// [step, w, y] at the last committed communication point.
     fn get_state(&self) -> Vec<f64> {
-        let mut v = vec![self.step as f64, self.integral];
-        v.extend(self.input.estimate);
-        v.push(self.input.force);
-        v
+        vec![self.step as f64, self.integral, self.last_force]
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StepError> {
-        if state.len() != 7 {
+        if state.len() != 3 {
             return Err(StepError::BadSnapshot {
                 participant: NAME,
-                expected: 7,
+                expected: 3,
                 got: state.len(),
             });
         }
         self.step = state[0] as u64;
         self.integral = state[1];
-        self.input = ControllerInput {
-            estimate: [state[2], state[3], state[4], state[5]],
-            force: state[6],
-        };
+        self.last_force = state[2];
         Ok(())
     }
 }
@@ -137,7 +154,7 @@ mod tests {
     }
 
     #[test]
-    fn control_law_and_integrator() {
+    fn control_law_and_trapezoidal_integrator() {
         let gains = ControllerGains {
             k: [1.0, 2.0, 3.0, 4.0, -0.5],
         };
@@ -148,9 +165,28 @@ mod tests {
             force: 60.0,
         });
         assert_eq!(c.outputs().actuation, -10.0);
+        assert_eq!(c.outputs().integral, 0.0);
         c.do_step(0).unwrap();
-        // w1 = 0 + 0.001·(100 − 60)
-        assert!((c.outputs().integral - 0.04).abs() < 1e-15);
-        assert!((c.outputs().actuation - (-10.0 + 0.5 * 0.04)).abs() < 1e-12);
+        c.set_inputs(&ControllerInput {
+            estimate: [1.0, 1.0, 1.0, 1.0],
+            force: 80.0,
+        });
+        // w1 = 0 + 0.001·(100 − (60 + 80)/2)
+        assert!((c.outputs().integral - 0.03).abs() < 1e-15);
+        assert!((c.outputs().actuation - (-10.0 + 0.5 * 0.03)).abs() < 1e-12);
+        let w1 = c.outputs().integral;
+        c.do_step(1).unwrap();
+        assert_eq!(c.get_state(), vec![2.0, w1, 80.0]);
+    }
+
+    #[test]
+    fn zero_command_is_positive_zero() {
+        let mut c = Controller::new(&paper(), ControllerGains { k: [1.0; 5] });
+        c.initialize().unwrap();
+        c.set_inputs(&ControllerInput {
+            estimate: [0.0; 4],
+            force: 0.0,
+        });
+        assert!(c.outputs().actuation.is_sign_positive());
     }
 }

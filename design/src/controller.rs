@@ -70,7 +70,13 @@ pub fn synthesize(
     let a_bal = diag(&d.map(|x| 1.0 / x)) * &a_mid * diag(&d);
     let rho = spectral_radius(&a_bal).max(f64::MIN_POSITIVE);
     let t_x1 = 1.0 / d[0];
-    let shape = DVector::from_vec(vec![t_x1, 1.0 / d[1], 1.0 / d[2], 1.0 / d[3], rho * t_x1 / k_mid]);
+    let shape = DVector::from_vec(vec![
+        t_x1,
+        1.0 / d[1],
+        1.0 / d[2],
+        1.0 / d[3],
+        rho * t_x1 / k_mid,
+    ]);
     // Overall size: X_s scales with c² and, at the α bound, X ~ GGᵀ/(2α); pick c so that X_s is
     // of order one. A common factor does not change the design (tr(c²X_s) has the same argmax).
     let g_s = data.g.component_mul(&shape).norm();
@@ -80,13 +86,15 @@ pub fn synthesize(
 
     // Back to original units: X = T⁻¹ X_s T⁻¹, K = ½ Gᵀ X⁻¹ = ½ G_sᵀ X_s⁻¹ T.
     let scaled = data.scaled(&t);
-    let x_s_inv = spd_inverse(&x_s).ok_or_else(|| DesignError::Check(Check {
-        design: "controller",
-        check: "X > 0".into(),
-        at: "scaled coordinates".into(),
-        value: sym_eig_range(&x_s).0,
-        allowed: "> 0".into(),
-    }))?;
+    let x_s_inv = spd_inverse(&x_s).ok_or_else(|| {
+        DesignError::Check(Check {
+            design: "controller",
+            check: "X > 0".into(),
+            at: "scaled coordinates".into(),
+            value: sym_eig_range(&x_s).0,
+            allowed: "> 0".into(),
+        })
+    })?;
     let k_s = scaled.g.transpose() * &x_s_inv * 0.5;
     let k_row = k_s * diag(&t);
     let gain = RowVector5::from_iterator(k_row.iter().copied());
@@ -202,7 +210,8 @@ fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveI
                     build(&[c]).map_or(false, |(p, _)| {
                         matches!(
                             p.solve(),
-                            Err(lmi::LmiError::Infeasible { .. } | lmi::LmiError::SolverPanic { .. })
+                            Err(lmi::LmiError::Infeasible { .. }
+                                | lmi::LmiError::SolverPanic { .. })
                         )
                     })
                 })

@@ -135,7 +135,9 @@ pub fn design_for(scenario: &Scenario, polytope: Polytope) -> Result<Design, Des
         });
         let controller =
             controller::synthesize(&pantograph, &polytope, c.alpha, c.beta, GRID_POINTS);
-        let observer = observer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let observer = observer
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
         (controller, observer)
     });
     let (controller, observer) = (controller?, observer?);

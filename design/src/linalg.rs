@@ -28,9 +28,10 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Vec<[f64; 2]> {
 
 /// (min, max) real part of a set of eigenvalues.
 pub fn real_range(eigs: &[[f64; 2]]) -> (f64, f64) {
-    eigs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), e| {
-        (lo.min(e[0]), hi.max(e[0]))
-    })
+    eigs.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), e| {
+            (lo.min(e[0]), hi.max(e[0]))
+        })
 }
 
 /// Inverse of a symmetric positive definite matrix by Cholesky; None when not positive definite.

@@ -77,13 +77,15 @@ pub fn synthesize(
 
     // e_s = T e: P = T P_s T, L = T⁻¹ L_s with L_s = ½ P_s⁻¹ C_sᵀ and C_s = C T⁻¹.
     let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));
-    let p_s_inv = spd_inverse(&p_s).ok_or_else(|| DesignError::Check(Check {
-        design: "observer",
-        check: "P > 0".into(),
-        at: "scaled coordinates".into(),
-        value: sym_eig_range(&p_s).0,
-        allowed: "> 0".into(),
-    }))?;
+    let p_s_inv = spd_inverse(&p_s).ok_or_else(|| {
+        DesignError::Check(Check {
+            design: "observer",
+            check: "P > 0".into(),
+            at: "scaled coordinates".into(),
+            value: sym_eig_range(&p_s).0,
+            allowed: "> 0".into(),
+        })
+    })?;
     let gain_of = |c: &DMatrix<f64>| -> [f64; 4] {
         let c_s = c * &ti;
         let l = &ti * (&p_s_inv * c_s.transpose() * 0.5);
@@ -203,7 +205,10 @@ fn solve_scaled(
     let a_s = [&tm * &a[0] * &ti, &tm * &a[1] * &ti];
     let c_s = [&c[0] * &ti, &c[1] * &ti];
     // Homogeneous in (P, CᵀC): the solution's size, and so ε, is set by CᵀC.
-    let scale = c_s.iter().map(|c| (c.transpose() * c).norm()).fold(0.0, f64::max);
+    let scale = c_s
+        .iter()
+        .map(|c| (c.transpose() * c).norm())
+        .fold(0.0, f64::max);
     let eye = DMatrix::<f64>::identity(4, 4) * (MARGIN * scale);
     let build = |which: &[usize]| -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
         let mut p = lmi::Problem::new();
@@ -236,7 +241,8 @@ fn solve_scaled(
                     build(&[i]).map_or(false, |(p, _)| {
                         matches!(
                             p.solve(),
-                            Err(lmi::LmiError::Infeasible { .. } | lmi::LmiError::SolverPanic { .. })
+                            Err(lmi::LmiError::Infeasible { .. }
+                                | lmi::LmiError::SolverPanic { .. })
                         )
                     })
                 })

@@ -136,7 +136,11 @@ impl DesignReport {
             "  polytope       k in [{}, {}] N/m, checks on {} grid points",
             self.k_min, self.k_max, self.grid_points
         );
-        let _ = writeln!(s, "controller (LMIs 10, alpha = {}, beta = {})", c.alpha, c.beta);
+        let _ = writeln!(
+            s,
+            "controller (LMIs 10, alpha = {}, beta = {})",
+            c.alpha, c.beta
+        );
         let _ = writeln!(
             s,
             "  solver         {} in {} iterations, {:.2} ms",
@@ -150,7 +154,10 @@ impl DesignReport {
         let _ = writeln!(
             s,
             "  K              [{}]   (u = -K [zhat; w])",
-            c.k.iter().map(|x| format!("{x:.6e}")).collect::<Vec<_>>().join(", ")
+            c.k.iter()
+                .map(|x| format!("{x:.6e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         for (i, v) in c.vertex_eigenvalues.iter().enumerate() {
             let _ = writeln!(s, "  eig @ vertex {} {}", i + 1, eig(v));
@@ -163,7 +170,11 @@ impl DesignReport {
         for m in &c.lmi_margins {
             let _ = writeln!(s, "  {:<44} {:+.3e}  ({})", m.name, m.value, m.required);
         }
-        let _ = writeln!(s, "observer (LMIs 14, gamma = {}, form {})", o.gamma, o.form);
+        let _ = writeln!(
+            s,
+            "observer (LMIs 14, gamma = {}, form {})",
+            o.gamma, o.form
+        );
         let _ = writeln!(
             s,
             "  solver         {} in {} iterations, {:.2} ms",
@@ -175,7 +186,10 @@ impl DesignReport {
             o.p_scaled_eigenvalues.min, o.p_scaled_eigenvalues.max
         );
         let vec4 = |l: &[f64; 4]| {
-            l.iter().map(|x| format!("{x:.6e}")).collect::<Vec<_>>().join(", ")
+            l.iter()
+                .map(|x| format!("{x:.6e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         };
         match &o.l {
             protocol::ObserverGains::Paper([l1, l2]) => {
@@ -207,7 +221,11 @@ impl DesignReport {
         for m in &o.lmi_margins {
             let _ = writeln!(s, "  {:<44} {:+.3e}  ({})", m.name, m.value, m.required);
         }
-        let _ = writeln!(s, "solve time      {:.2} ms (both designs, with checks)", self.solve_ms);
+        let _ = writeln!(
+            s,
+            "solve time      {:.2} ms (both designs, with checks)",
+            self.solve_ms
+        );
         s
     }
 }

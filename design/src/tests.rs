@@ -44,7 +44,9 @@ fn dynamic<const N: usize>(m: nalgebra::SMatrix<f64, N, N>) -> nalgebra::DMatrix
 
 fn stiffness_grid(s: &Scenario, n: usize) -> Vec<f64> {
     let (lo, hi) = s.stiffness_bounds();
-    (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()
+    (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect()
 }
 
 #[test]
@@ -73,7 +75,12 @@ fn gain_is_half_g_transpose_x_inverse() {
     let k = x.clone().lu().solve(&(g * 0.5)).unwrap();
     for i in 0..5 {
         let rel = (k[i] - d.controller.gains.k[i]).abs() / k[i].abs().max(1e-12);
-        assert!(rel < 1e-6, "K[{i}]: {} vs {}", k[i], d.controller.gains.k[i]);
+        assert!(
+            rel < 1e-6,
+            "K[{i}]: {} vs {}",
+            k[i],
+            d.controller.gains.k[i]
+        );
     }
 }
 
@@ -102,7 +109,11 @@ fn paper_observer_decays_at_gamma_at_the_vertices() {
         }
     }
     // Between the vertices the paper form is not guaranteed; for Table 1 it holds (ERRATA 7).
-    assert!(d.observer.grid_certified(), "{}", d.observer.grid_lmi_margin);
+    assert!(
+        d.observer.grid_certified(),
+        "{}",
+        d.observer.grid_lmi_margin
+    );
 }
 
 #[test]
@@ -164,8 +175,20 @@ fn report_json_has_the_documented_fields() {
     let json: serde_json::Value =
         serde_json::from_str(&DesignReport::new("paper", &s, &d).to_json()).unwrap();
     assert_eq!(json["controller"]["K"].as_array().unwrap().len(), 5);
-    assert_eq!(json["controller"]["vertex_eigenvalues"].as_array().unwrap().len(), 2);
-    assert_eq!(json["controller"]["vertex_eigenvalues"][0][0].as_array().unwrap().len(), 2);
+    assert_eq!(
+        json["controller"]["vertex_eigenvalues"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
+    assert_eq!(
+        json["controller"]["vertex_eigenvalues"][0][0]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
     assert!(json["controller"]["grid_real_part"]["min"].is_number());
     assert_eq!(json["observer"]["form"], "paper");
     let l = json["observer"]["L"].as_array().unwrap();
@@ -182,5 +205,8 @@ fn gamma_zero_reproduces_the_papers_weak_observer() {
     s.observer.gamma = 0.0;
     let d = design(&s).unwrap();
     let slowest = d.observer.grid_real_part.1;
-    assert!(slowest > -5.0 && slowest < 0.0, "slowest observer mode {slowest}");
+    assert!(
+        slowest > -5.0 && slowest < 0.0,
+        "slowest observer mode {slowest}"
+    );
 }

@@ -176,7 +176,11 @@ pub fn svec(m: &DMatrix<f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(n * (n + 1) / 2);
     for j in 0..n {
         for i in 0..=j {
-            let scale = if i == j { 1.0 } else { std::f64::consts::SQRT_2 };
+            let scale = if i == j {
+                1.0
+            } else {
+                std::f64::consts::SQRT_2
+            };
             v.push(m[(i, j)] * scale);
         }
     }
@@ -313,10 +317,11 @@ impl Problem {
                 message: e.to_string(),
             })?;
         let outcome = quietly(|| {
-            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-                .map_err(|e| LmiError::Setup {
+            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
+                LmiError::Setup {
                     message: e.to_string(),
-                })?;
+                }
+            })?;
             solver.solve();
             Ok::<_, LmiError>(solver.solution)
         });
@@ -461,7 +466,10 @@ mod tests {
         let trace = |sign: f64| {
             let mut e = SymExpr::constant(DMatrix::from_element(1, 1, -sign));
             for i in 0..3 {
-                e = e.plus(&SymExpr::scalar(x.index(i, i), DMatrix::from_element(1, 1, sign)));
+                e = e.plus(&SymExpr::scalar(
+                    x.index(i, i),
+                    DMatrix::from_element(1, 1, sign),
+                ));
             }
             e
         };
@@ -475,7 +483,11 @@ mod tests {
         }
         let sol = p.solve().unwrap();
         let lambda_min = c.clone().symmetric_eigen().eigenvalues.min();
-        assert!((sol.objective - lambda_min).abs() < 1e-7, "{} vs {lambda_min}", sol.objective);
+        assert!(
+            (sol.objective - lambda_min).abs() < 1e-7,
+            "{} vs {lambda_min}",
+            sol.objective
+        );
         let xv = x.value(&sol.x);
         assert!(((&c * &xv).trace() - lambda_min).abs() < 1e-7);
     }
@@ -509,8 +521,10 @@ mod tests {
         let mut p = Problem::new();
         let x = p.sym_var(2);
         let id = DMatrix::<f64>::identity(2, 2);
-        p.psd("X >= I", SymExpr::var(&x).plus_constant(&(-&id))).unwrap();
-        p.nsd("X <= -I", SymExpr::var(&x).plus_constant(&id)).unwrap();
+        p.psd("X >= I", SymExpr::var(&x).plus_constant(&(-&id)))
+            .unwrap();
+        p.nsd("X <= -I", SymExpr::var(&x).plus_constant(&id))
+            .unwrap();
         match p.solve() {
             Err(LmiError::Infeasible { .. })
             | Err(LmiError::SolverPanic { .. })

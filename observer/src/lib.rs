@@ -1,15 +1,18 @@
-//! The LMI state observer of the pantograph (eq. 11, Remark 2), in two forms.
+//! The LMI state observer of the pantograph (eq. 11, Remark 2), in two forms:
 //!
-//! Sampled-data form used by the engine: at t_k the innovation is computed from the sampled
-//! force y_k, stiffness k_k and the estimate ẑ_k, then held with u_k over [t_k, t_k+1) while
-//! ẑ follows the model A(k_k) (one RK4 step):
+//! - paper:      ẑ' = A(k)·ẑ + B·u + (μ1(k)·L1 + μ2(k)·L2)·(y − k·ẑ1)
+//! - normalized: ẑ' = A(k)·ẑ + B·u + L·K0·(y/k − ẑ1)
 //!
-//! - paper:      ẑ' = A(k_k)·ẑ + B·u_k + (μ1·L1 + μ2·L2)·(y_k − k_k·ẑ1_k)
-//! - normalized: ẑ' = A(k_k)·ẑ + B·u_k + L·K0·(y_k/k_k − ẑ1_k)
+//! # Sampled-data form
 //!
-//! Holding the innovation, not the measurement, keeps the correction equal to the estimation
-//! error at the sample: a held y_k against a moving ẑ1(t) would inject k·ẋ1·(t − t_k) of
-//! spurious innovation.
+//! The observer is a continuous-time filter fed with samples. At t_k it receives y_k, k_k and
+//! the force u_k−1 that was held over [t_k−1, t_k), and completes that interval: one RK4 step
+//! of the observer ODE from ẑ_k−1 with u_k−1 held and the measurement (y, k) interpolated
+//! linearly between the samples k−1 and k (first-order hold). The result ẑ_k is its output at
+//! t_k, so ẑ_k already uses y_k; `do_step(k)` commits it. Reconstructing the measurement between
+//! samples, rather than holding the innovation, keeps the estimate within round-off-level
+//! differences of the continuous observer; the only sampling effect left in the loop is the
+//! zero-order hold of u that the actuator imposes.
 
 use nalgebra::Vector4;
 use plant::integrator::rk4_step;
@@ -27,7 +30,11 @@ pub struct Observer {
     k0: f64,
     h: f64,
     step: u64,
+    /// ẑ at the last committed communication point (ẑ_k−1 while at step k).
     estimate: Vector4<f64>,
+    /// Measurement (y, k) at the last committed communication point.
+    last_force: f64,
+    last_stiffness: f64,
     input: ObserverInput,
     lifecycle: LifecycleState,
 }
@@ -43,32 +50,57 @@ impl Observer {
             h: scenario.simulation.step,
             step: 0,
             estimate: Vector4::from(scenario.observer.initial_estimate),
+            last_force: 0.0,
+            last_stiffness: scenario.catenary.k0,
             input: ObserverInput {
                 force: 0.0,
                 stiffness: scenario.catenary.k0,
-                actuation: 0.0,
+                previous_actuation: 0.0,
             },
             lifecycle: LifecycleState::Instantiated,
         }
     }
 
-    /// Correction term gain·innovation at the current sample.
+    /// Right-hand side of the observer ODE at measurement (y, k) and force u.
     #[inline]
-    fn correction(&self) -> Vector4<f64> {
-        let ObserverInput {
-            force: y,
-            stiffness: k,
-            ..
-        } = self.input;
-        let zhat1 = self.estimate[0];
+    fn derivative(&self, z: &Vector4<f64>, y: f64, k: f64, u: f64) -> Vector4<f64> {
+        let model = self.pantograph.derivative(z, k, u);
         match &self.gains {
             ObserverGains::Paper([l1, l2]) => {
                 let (mu1, mu2) = self.polytope.weights(k);
-                let l = Vector4::from(*l1) * mu1 + Vector4::from(*l2) * mu2;
-                l * (y - k * zhat1)
+                let innovation = y - k * z[0];
+                model
+                    + Vector4::new(
+                        (mu1 * l1[0] + mu2 * l2[0]) * innovation,
+                        (mu1 * l1[1] + mu2 * l2[1]) * innovation,
+                        (mu1 * l1[2] + mu2 * l2[2]) * innovation,
+                        (mu1 * l1[3] + mu2 * l2[3]) * innovation,
+                    )
             }
-            ObserverGains::Normalized(l) => Vector4::from(*l) * (self.k0 * (y / k - zhat1)),
+            ObserverGains::Normalized(l) => model + Vector4::from(*l) * (self.k0 * (y / k - z[0])),
         }
+    }
+
+    /// ẑ at the current communication point from the committed state and the current inputs.
+    #[inline]
+    fn estimate_now(&self) -> Vector4<f64> {
+        if self.step == 0 {
+            return self.estimate;
+        }
+        let (y0, k0) = (self.last_force, self.last_stiffness);
+        let (y1, k1) = (self.input.force, self.input.stiffness);
+        let u = self.input.previous_actuation;
+        let h = self.h;
+        rk4_step(
+            |tau, z| {
+                // First-order hold of the measurement between the two samples (tau in [0, h]).
+                let a = tau / h;
+                self.derivative(z, y0 + a * (y1 - y0), k0 + a * (k1 - k0), u)
+            },
+            0.0,
+            &self.estimate,
+            h,
+        )
     }
 }
 
@@ -93,10 +125,10 @@ impl CoSimulation for Observer {
         self.input = *input;
     }
 
-    /// The estimate ẑ_k at the current communication point.
+    /// The estimate ẑ_k at the current communication point (uses y_k: direct feedthrough).
     #[inline]
     fn outputs(&self) -> [f64; 4] {
-        self.estimate.into()
+        self.estimate_now().into()
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
@@ -114,53 +146,43 @@ impl CoSimulation for Observer {
                 got: step,
             });
         }
-        let k = self.input.stiffness;
-        let forcing = self.correction();
-        let u = self.input.actuation;
-        let pantograph = self.pantograph;
-        let next = rk4_step(
-            |_t, z| pantograph.derivative(z, k, u) + forcing,
-            0.0,
-            &self.estimate,
-            self.h,
-        );
-        if !next.iter().all(|x| x.is_finite()) {
+        let now = self.estimate_now();
+        if !now.iter().all(|x| x.is_finite()) {
             return Err(StepError::NonFinite {
                 participant: NAME,
                 quantity: "estimate",
                 step,
             });
         }
-        self.estimate = next;
+        self.estimate = now;
+        self.last_force = self.input.force;
+        self.last_stiffness = self.input.stiffness;
         self.step += 1;
         Ok(())
     }
 }
 
 impl Snapshot for Observer {
-    /// [step, ẑ1, ẑ2, ẑ3, ẑ4, y, k, u].
+    /// [step, ẑ1, ẑ2, ẑ3, ẑ4, y, k] at the last committed communication point.
     fn get_state(&self) -> Vec<f64> {
         let mut v = vec![self.step as f64];
         v.extend(self.estimate.iter());
-        v.extend([self.input.force, self.input.stiffness, self.input.actuation]);
+        v.extend([self.last_force, self.last_stiffness]);
         v
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StepError> {
-        if state.len() != 8 {
+        if state.len() != 7 {
             return Err(StepError::BadSnapshot {
                 participant: NAME,
-                expected: 8,
+                expected: 7,
                 got: state.len(),
             });
         }
         self.step = state[0] as u64;
         self.estimate = Vector4::new(state[1], state[2], state[3], state[4]);
-        self.input = ObserverInput {
-            force: state[5],
-            stiffness: state[6],
-            actuation: state[7],
-        };
+        self.last_force = state[5];
+        self.last_stiffness = state[6];
         Ok(())
     }
 }
@@ -177,45 +199,89 @@ mod tests {
         .unwrap()
     }
 
+    fn input(force: f64, stiffness: f64, previous_actuation: f64) -> ObserverInput {
+        ObserverInput {
+            force,
+            stiffness,
+            previous_actuation,
+        }
+    }
+
     #[test]
-    fn zero_innovation_follows_the_model() {
-        // With y = k·ẑ1 the correction vanishes and the estimate is the open-loop model.
+    fn first_output_is_the_initial_estimate() {
+        let mut s = paper();
+        s.observer.initial_estimate = [1.0, 2.0, 3.0, 4.0];
+        let mut obs = Observer::new(
+            &s,
+            Polytope::new(1800.0, 5400.0),
+            ObserverGains::Normalized([9.0; 4]),
+        );
+        obs.initialize().unwrap();
+        obs.set_inputs(&input(50.0, 3000.0, 7.0));
+        assert_eq!(obs.outputs(), [1.0, 2.0, 3.0, 4.0]);
+    }
+
+    #[test]
+    fn consistent_measurements_give_the_open_loop_model() {
+        // If the measurements equal k·ẑ1 of the model trajectory the correction vanishes (to the
+        // interpolation error of y) and the estimate follows the model.
         let s = paper();
         let poly = Polytope::new(1800.0, 5400.0);
         let gains = ObserverGains::Paper([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]]);
         let mut obs = Observer::new(&s, poly, gains);
         obs.initialize().unwrap();
         let k = 3000.0;
-        obs.set_inputs(&ObserverInput {
-            force: 0.0,
-            stiffness: k,
-            actuation: 12.0,
-        });
+        obs.set_inputs(&input(0.0, k, 0.0));
         obs.do_step(0).unwrap();
         let p = Pantograph::from_config(&s.pantograph);
-        let expected = rk4_step(|_t, z| p.derivative(z, k, 12.0), 0.0, &Vector4::zeros(), 1e-3);
-        assert_eq!(Vector4::from(obs.outputs()), expected);
+        let model = rk4_step(
+            |_t, z| p.derivative(z, k, 12.0),
+            0.0,
+            &Vector4::zeros(),
+            1e-3,
+        );
+        obs.set_inputs(&input(k * model[0], k, 12.0));
+        let est = Vector4::from(obs.outputs());
+        // Only the linear interpolation of y between the samples perturbs the estimate.
+        assert!(
+            (est - model).abs().max() < 1e-4 * model.abs().max(),
+            "{est} vs {model}"
+        );
     }
 
     #[test]
-    fn scheduled_gain_blends_the_vertex_gains() {
+    fn outputs_are_pure_and_do_step_commits_them() {
         let s = paper();
         let poly = Polytope::new(1800.0, 5400.0);
-        let gains = ObserverGains::Paper([[1.0, 0.0, 0.0, 0.0], [3.0, 0.0, 0.0, 0.0]]);
-        let mut obs = Observer::new(&s, poly, gains);
-        obs.set_inputs(&ObserverInput {
-            force: 10.0,
-            stiffness: 3600.0, // midway: μ1 = μ2 = 1/2, L = 2
-            actuation: 0.0,
-        });
-        assert!((obs.correction()[0] - 20.0).abs() < 1e-12);
-        // Normalized: L·K0·(y/k − ẑ1)
-        let mut obs = Observer::new(&s, poly, ObserverGains::Normalized([1.0, 0.0, 0.0, 0.0]));
-        obs.set_inputs(&ObserverInput {
-            force: 18.0,
-            stiffness: 1800.0,
-            actuation: 0.0,
-        });
-        assert!((obs.correction()[0] - 3600.0 * 0.01).abs() < 1e-12);
+        let mut obs = Observer::new(
+            &s,
+            poly,
+            ObserverGains::Paper([[0.1, 1.0, 0.1, 0.2], [0.3, 3.0, 0.3, 0.6]]),
+        );
+        obs.initialize().unwrap();
+        for k in 0..10 {
+            obs.set_inputs(&input(10.0 * k as f64, 3000.0 + k as f64, 1.0));
+            let (a, b) = (obs.outputs(), obs.outputs());
+            assert_eq!(a, b);
+            obs.do_step(k).unwrap();
+            assert_eq!(obs.get_state()[1..5], a);
+        }
+    }
+
+    #[test]
+    fn snapshot_round_trip() {
+        let s = paper();
+        let poly = Polytope::new(1800.0, 5400.0);
+        let mut obs = Observer::new(&s, poly, ObserverGains::Normalized([0.1, 1.0, 0.1, 0.2]));
+        obs.initialize().unwrap();
+        obs.set_inputs(&input(10.0, 3000.0, 1.0));
+        obs.do_step(0).unwrap();
+        let snap = obs.get_state();
+        obs.set_inputs(&input(20.0, 3100.0, 2.0));
+        let expected = obs.outputs();
+        obs.do_step(1).unwrap();
+        obs.set_state(&snap).unwrap();
+        obs.set_inputs(&input(20.0, 3100.0, 2.0));
+        assert_eq!(obs.outputs(), expected);
     }
 }

@@ -1,1 +1,124 @@
+//! The orchestrator: designs the controller and observer of a scenario, runs the closed loop,
+//! writes the run CSV and figures, and benchmarks.
 
+pub mod bench;
+pub mod csv;
+pub mod engine;
+pub mod plot;
+pub mod reference;
+pub mod summary;
+
+use std::path::{Path, PathBuf};
+
+use protocol::{Scenario, ScenarioError, StepError};
+
+pub use engine::{Engine, Gains, Sample};
+pub use summary::{Summary, SummaryBuilder};
+
+#[derive(Debug, thiserror::Error)]
+pub enum OrchestratorError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("{}: {source}", scenario.display())]
+    Design {
+        scenario: PathBuf,
+        #[source]
+        source: design::DesignError,
+    },
+    #[error("run failed: {0}")]
+    Step(#[from] StepError),
+    #[error("{}: cannot write: {source}", path.display())]
+    Output {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: cannot read: {source}", path.display())]
+    Input {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}:{line}: {message}", path.display())]
+    Csv {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error("{}: cannot draw the figure: {message}", path.display())]
+    Plot { path: PathBuf, message: String },
+}
+
+impl OrchestratorError {
+    /// 2 for bad input (scenario, infeasible design, unreadable or unwritable files), 1 for a run
+    /// that failed while stepping.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            OrchestratorError::Step(_) => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// A loaded scenario and its design.
+pub struct Prepared {
+    pub path: PathBuf,
+    pub scenario: Scenario,
+    pub design: design::Design,
+}
+
+/// Loads and validates a scenario, then solves its design (the orchestrator solves once; the
+/// participants only receive the gains).
+pub fn prepare(path: &Path) -> Result<Prepared, OrchestratorError> {
+    let scenario = Scenario::load(path)?;
+    let design = design::design(&scenario).map_err(|source| OrchestratorError::Design {
+        scenario: path.to_path_buf(),
+        source,
+    })?;
+    Ok(Prepared {
+        path: path.to_path_buf(),
+        scenario,
+        design,
+    })
+}
+
+/// Runs a prepared scenario in-process, writing the CSV if asked; returns the run summary.
+pub fn run_in_process(
+    prepared: &Prepared,
+    csv: Option<&Path>,
+    mut progress: impl FnMut(u64),
+) -> Result<Summary, OrchestratorError> {
+    let gains = Gains::of(&prepared.design);
+    let mut engine = Engine::new(&prepared.scenario, &gains)?;
+    let mut writer = csv.map(csv::CsvWriter::create).transpose()?;
+    let mut summary = SummaryBuilder::new(&prepared.scenario);
+    let mut write_error = None;
+    engine.run(|sample| {
+        summary.add(sample);
+        if let (Some(w), None) = (writer.as_mut(), &write_error) {
+            if let Err(e) = w.write(sample) {
+                write_error = Some(e);
+            }
+        }
+        if sample.step % 1024 == 0 {
+            progress(sample.step);
+        }
+    })?;
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    if let Some(w) = writer {
+        w.finish()?;
+    }
+    Ok(summary.finish())
+}
+
+/// The scenario's file stem, for reports and default output names.
+pub fn scenario_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scenario".into())
+}
+
+#[cfg(test)]
+mod tests;

@@ -30,10 +30,22 @@ impl Pantograph {
     pub fn a(&self, k: f64) -> Matrix4<f64> {
         let Pantograph { m1, b1, k1, m2, b2 } = *self;
         Matrix4::new(
-            0.0, 1.0, 0.0, 0.0,
-            -(k1 + k) / m1, -b1 / m1, k1 / m1, b1 / m1,
-            0.0, 0.0, 0.0, 1.0,
-            k1 / m2, b1 / m2, -k1 / m2, -(b1 + b2) / m2,
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            -(k1 + k) / m1,
+            -b1 / m1,
+            k1 / m1,
+            b1 / m1,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+            k1 / m2,
+            b1 / m2,
+            -k1 / m2,
+            -(b1 + b2) / m2,
         )
     }
 

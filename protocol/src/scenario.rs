@@ -350,7 +350,9 @@ fn key_at(text: &str, offset: usize, message: &str) -> Option<String> {
 /// `pantograph` for a line `[pantograph]  # comment`; None for other lines and `[[arrays]]`.
 fn table_header(line: &str) -> Option<String> {
     let line = line.trim();
-    let inner = line.strip_prefix('[').filter(|rest| !rest.starts_with('['))?;
+    let inner = line
+        .strip_prefix('[')
+        .filter(|rest| !rest.starts_with('['))?;
     Some(inner.split(']').next()?.trim().to_string())
 }
 
@@ -414,14 +416,8 @@ mod tests {
             out_of_range_key(&with("K0 = 3600.0", "K0 = -5.0")),
             "catenary.K0"
         );
-        assert_eq!(
-            out_of_range_key(&with("v = 0.5", "v = 1.0")),
-            "catenary.v"
-        );
-        assert_eq!(
-            out_of_range_key(&with("v = 0.5", "v = -0.1")),
-            "catenary.v"
-        );
+        assert_eq!(out_of_range_key(&with("v = 0.5", "v = 1.0")), "catenary.v");
+        assert_eq!(out_of_range_key(&with("v = 0.5", "v = -0.1")), "catenary.v");
         assert_eq!(
             out_of_range_key(&with("alpha = 10.0", "alpha = 50.0")),
             "controller.alpha"

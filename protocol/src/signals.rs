@@ -15,13 +15,16 @@ pub struct PlantOutput {
     pub state: [f64; 4],
 }
 
-/// Inputs of the observer at t_k.
+/// Inputs of the observer at t_k: the new measurement and the actuator force that was applied
+/// over the interval that just ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverInput {
+    /// y_k, N.
     pub force: f64,
+    /// k_k, N/m.
     pub stiffness: f64,
-    /// Actuator force u_k applied on [t_k, t_k+1).
-    pub actuation: f64,
+    /// u_k−1, applied on [t_k−1, t_k) (ignored at k = 0).
+    pub previous_actuation: f64,
 }
 
 /// Inputs of the controller at t_k.

@@ -1,0 +1,131 @@
+//! The in-process engine: plant, observer and controller stepped as one sampled-data loop.
+//!
+//! # Step semantics (the contract the distributed run reproduces bit for bit)
+//!
+//! Communication points t_k = t0 + k·h, k = 0..N with N = duration/h. At each k, in this order
+//! (each arrow is a message in a distributed run):
+//!
+//! 1. plant → s_k, k_k, y_k = k_k·x1(t_k)                           (`Plant::outputs`)
+//! 2. observer ← (y_k, k_k, u_k−1); it completes [t_k−1, t_k] with u_k−1 held and (y, k)
+//!    interpolated linearly between the samples → ẑ_k                  (`Observer::outputs`)
+//! 3. controller ← (ẑ_k, y_k); w_k = w_k−1 + h·(y_d − (y_k−1 + y_k)/2),
+//!    u_k = −K·[ẑ_k; w_k]                                            (`Controller::outputs`)
+//! 4. the sample k is emitted (t_k, s_k, k_k, y_k, u_k, z_k, ẑ_k, w_k)
+//! 5. if k = N, stop
+//! 6. plant ← u_k, held on [t_k, t_k+1); every participant commits step k (`do_step(k)`): the
+//!    plant integrates to t_k+1 with RK4 (`plant_substeps` per step, stiffness k(s(t)) at every
+//!    stage), observer and controller store ẑ_k, w_k and the measurement of step k.
+//!
+//! At k = 0 the observer outputs its initial estimate and the controller w_0 = 0. Nothing at step
+//! k uses a value of step k+1, and no participant runs ahead of the others.
+
+use plant::{Plant, Polytope};
+use protocol::signals::{ControllerInput, ObserverInput};
+use protocol::{CoSimulation, ControllerGains, ObserverGains, Scenario, StepError};
+
+/// One row of a run: the values at communication point k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub step: u64,
+    pub t: f64,
+    pub s: f64,
+    pub k: f64,
+    pub y: f64,
+    pub u: f64,
+    pub z: [f64; 4],
+    pub zhat: [f64; 4],
+    pub w: f64,
+}
+
+/// What the participants need from the design: the polytope and the gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    pub polytope: Polytope,
+    pub controller: ControllerGains,
+    pub observer: ObserverGains,
+}
+
+impl Gains {
+    pub fn of(design: &design::Design) -> Gains {
+        Gains {
+            polytope: design.polytope,
+            controller: design.controller.gains,
+            observer: design.observer.gains,
+        }
+    }
+}
+
+pub struct Engine {
+    plant: Plant,
+    observer: observer::Observer,
+    controller: controller::Controller,
+    steps: u64,
+    t0: f64,
+    h: f64,
+}
+
+impl Engine {
+    /// Instantiates and initialises the three participants.
+    pub fn new(scenario: &Scenario, gains: &Gains) -> Result<Engine, StepError> {
+        let mut plant = Plant::new(scenario);
+        let mut observer = observer::Observer::new(scenario, gains.polytope, gains.observer);
+        let mut controller = controller::Controller::new(scenario, gains.controller);
+        plant.initialize()?;
+        observer.initialize()?;
+        controller.initialize()?;
+        Ok(Engine {
+            plant,
+            observer,
+            controller,
+            steps: scenario.steps(),
+            t0: 0.0,
+            h: scenario.simulation.step,
+        })
+    }
+
+    /// Number of communication steps N (the run emits N + 1 samples).
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Runs k = 0..=N, handing every sample to `on_sample`.
+    pub fn run(&mut self, mut on_sample: impl FnMut(&Sample)) -> Result<(), StepError> {
+        let mut last_actuation = 0.0;
+        for k in 0..=self.steps {
+            let out = self.plant.outputs();
+            self.observer.set_inputs(&ObserverInput {
+                force: out.force,
+                stiffness: out.stiffness,
+                previous_actuation: last_actuation,
+            });
+            let zhat = self.observer.outputs();
+            self.controller.set_inputs(&ControllerInput {
+                estimate: zhat,
+                force: out.force,
+            });
+            let ctrl = self.controller.outputs();
+            on_sample(&Sample {
+                step: k,
+                t: self.t0 + k as f64 * self.h,
+                s: out.position,
+                k: out.stiffness,
+                y: out.force,
+                u: ctrl.actuation,
+                z: out.state,
+                zhat,
+                w: ctrl.integral,
+            });
+            if k == self.steps {
+                break;
+            }
+            self.plant.set_inputs(&ctrl.actuation);
+            last_actuation = ctrl.actuation;
+            self.plant.do_step(k)?;
+            self.observer.do_step(k)?;
+            self.controller.do_step(k)?;
+        }
+        self.plant.terminate()?;
+        self.observer.terminate()?;
+        self.controller.terminate()
+    }
+}

@@ -1,0 +1,204 @@
+//! `orchestrator`: design, run, plot and benchmark PAC co-simulations.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use orchestrator::{bench, csv::RunTable, plot, OrchestratorError};
+
+#[derive(Parser)]
+#[command(
+    name = "orchestrator",
+    version,
+    about = "Active pantograph control in co-simulation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Design, then run a scenario and print the contact-force summary.
+    Run {
+        scenario: PathBuf,
+        /// Run plant, observer and controller in this process (the reference semantics).
+        #[arg(long)]
+        in_process: bool,
+        /// Write one CSV row per communication step.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
+        /// Draw the figures (PNG) into this directory.
+        #[arg(long, value_name = "DIR")]
+        plot: Option<PathBuf>,
+        /// Print only errors.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Solve the controller and observer LMIs and print the design report.
+    Design {
+        scenario: PathBuf,
+        /// Also write the report as JSON.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
+    /// Draw the figures of a run CSV.
+    Plot {
+        csv: PathBuf,
+        /// Scenario of the run, for the target force line.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Target force line, N (overrides the scenario's).
+        #[arg(long)]
+        target: Option<f64>,
+        /// Output directory.
+        #[arg(long, value_name = "DIR", default_value = "figures")]
+        out: PathBuf,
+    },
+    /// Measure in-process steps per second and the design time.
+    Bench {
+        /// Benchmark the in-process engine.
+        #[arg(long)]
+        in_process: bool,
+        #[arg(long, default_value = "scenarios/paper.toml")]
+        scenario: PathBuf,
+        /// Also write the figures as JSON.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+        /// Repetitions of the timed engine runs and of the design.
+        #[arg(long, default_value_t = 21)]
+        repetitions: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match execute(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let mut message = format!("error: {e}");
+            let mut source = std::error::Error::source(&e);
+            while let Some(s) = source {
+                message.push_str(&format!("\n  caused by: {s}"));
+                source = s.source();
+            }
+            eprintln!("{message}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), OrchestratorError> {
+    std::fs::write(path, text).map_err(|source| OrchestratorError::Output {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn execute(command: Command) -> Result<(), OrchestratorError> {
+    match command {
+        Command::Run {
+            scenario,
+            in_process: _,
+            csv,
+            plot: plot_dir,
+            quiet,
+        } => {
+            let prepared = orchestrator::prepare(&scenario)?;
+            let summary = orchestrator::run_in_process(&prepared, csv.as_deref(), |_| {})?;
+            if !quiet {
+                println!(
+                    "{}: {} steps of {} s, in-process, design solved in {:.2} ms",
+                    scenario.display(),
+                    prepared.scenario.steps(),
+                    prepared.scenario.simulation.step,
+                    prepared.design.solve_ms
+                );
+                print!("{}", summary.to_text());
+            }
+            if let (Some(dir), Some(csv)) = (plot_dir.as_ref(), csv.as_ref()) {
+                let table = RunTable::read(csv)?;
+                let files = plot::write_figures(
+                    &table,
+                    Some(prepared.scenario.controller.target_force),
+                    dir,
+                )?;
+                if !quiet {
+                    println!("figures: {}", dir.display());
+                    for f in files {
+                        println!("  {}", f.display());
+                    }
+                }
+            } else if plot_dir.is_some() {
+                return Err(OrchestratorError::Csv {
+                    path: PathBuf::from("--plot"),
+                    line: 0,
+                    message: "--plot needs --csv FILE (the figures are drawn from the run table)"
+                        .into(),
+                });
+            }
+            Ok(())
+        }
+        Command::Design { scenario, json } => {
+            let prepared = orchestrator::prepare(&scenario)?;
+            let report = design::DesignReport::new(
+                &scenario.display().to_string(),
+                &prepared.scenario,
+                &prepared.design,
+            );
+            print!("{}", report.to_text());
+            if let Some(path) = json {
+                write_file(&path, &report.to_json())?;
+            }
+            Ok(())
+        }
+        Command::Plot {
+            csv,
+            scenario,
+            target,
+            out,
+        } => {
+            let target = match (target, scenario) {
+                (Some(t), _) => Some(t),
+                (None, Some(s)) => Some(protocol::Scenario::load(&s)?.controller.target_force),
+                (None, None) => None,
+            };
+            let table = RunTable::read(&csv)?;
+            for f in plot::write_figures(&table, target, &out)? {
+                println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Bench {
+            in_process: _,
+            scenario,
+            json,
+            repetitions,
+        } => {
+            let prepared = orchestrator::prepare(&scenario)?;
+            let name = orchestrator::scenario_name(&scenario);
+            let report = bench::in_process(&prepared, &name, repetitions, repetitions)?;
+            println!(
+                "bench {} ({} steps per run, medians of {} repetitions)",
+                report.scenario, report.steps_per_run, report.run_repetitions
+            );
+            println!(
+                "  in-process   {:>12.0} steps/s   (target >= 1,000,000: {:.2}x)",
+                report.in_process_steps_per_s,
+                report.in_process_steps_per_s / 1e6
+            );
+            println!(
+                "  design       {:>12.3} ms        (target <= 5 ms: {:.2}x)",
+                report.design_ms,
+                5.0 / report.design_ms
+            );
+            if let Some(path) = json {
+                write_file(
+                    &path,
+                    &serde_json::to_string_pretty(&report).unwrap_or_default(),
+                )?;
+            }
+            Ok(())
+        }
+    }
+}

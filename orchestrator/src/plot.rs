@@ -1,0 +1,172 @@
+//! Figures like the paper's Figs. 4-8 (and the actuator force), drawn from a run table.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::csv::RunTable;
+use crate::OrchestratorError;
+
+/// One figure: a column against time, optionally with a constant reference line.
+struct Figure {
+    file: &'static str,
+    column: &'static str,
+    title: &'static str,
+    y_label: &'static str,
+    scale: f64,
+}
+
+const FIGURES: [Figure; 6] = [
+    Figure {
+        file: "contact_force.png",
+        column: "y",
+        title: "Contact force (Fig. 4)",
+        y_label: "y (N)",
+        scale: 1.0,
+    },
+    Figure {
+        file: "x1.png",
+        column: "z1",
+        title: "Head displacement x1 (Fig. 5)",
+        y_label: "x1 (mm)",
+        scale: 1e3,
+    },
+    Figure {
+        file: "x1dot.png",
+        column: "z2",
+        title: "Head speed dx1/dt (Fig. 6)",
+        y_label: "dx1/dt (m/s)",
+        scale: 1.0,
+    },
+    Figure {
+        file: "x2.png",
+        column: "z3",
+        title: "Frame displacement x2 (Fig. 7)",
+        y_label: "x2 (mm)",
+        scale: 1e3,
+    },
+    Figure {
+        file: "x2dot.png",
+        column: "z4",
+        title: "Frame speed dx2/dt (Fig. 8)",
+        y_label: "dx2/dt (m/s)",
+        scale: 1.0,
+    },
+    Figure {
+        file: "u.png",
+        column: "u",
+        title: "Actuator force u",
+        y_label: "u (N)",
+        scale: 1.0,
+    },
+];
+
+/// Writes the figures into `dir`; `target` adds the desired force to the contact-force figure.
+/// Returns the files written.
+pub fn write_figures(
+    table: &RunTable,
+    target: Option<f64>,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, OrchestratorError> {
+    std::fs::create_dir_all(dir).map_err(|source| OrchestratorError::Output {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let t = column(table, "t")?;
+    let mut written = Vec::new();
+    for fig in &FIGURES {
+        let path = dir.join(fig.file);
+        let values: Vec<f64> = column(table, fig.column)?
+            .iter()
+            .map(|v| v * fig.scale)
+            .collect();
+        let estimate = table
+            .column(&format!("zhat{}", &fig.column[1..]))
+            .filter(|_| fig.column.starts_with('z'))
+            .map(|v| v.iter().map(|x| x * fig.scale).collect::<Vec<f64>>());
+        let reference = (fig.column == "y").then_some(target).flatten();
+        draw(&path, fig, &t, &values, estimate.as_deref(), reference).map_err(|e| {
+            OrchestratorError::Plot {
+                path: path.clone(),
+                message: e.to_string(),
+            }
+        })?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn column(table: &RunTable, name: &str) -> Result<Vec<f64>, OrchestratorError> {
+    table.column(name).ok_or_else(|| OrchestratorError::Csv {
+        path: PathBuf::from("<run table>"),
+        line: 1,
+        message: format!("missing column `{name}`"),
+    })
+}
+
+fn draw(
+    path: &Path,
+    fig: &Figure,
+    t: &[f64],
+    values: &[f64],
+    estimate: Option<&[f64]>,
+    reference: Option<f64>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (t0, t1) = (t[0], t[t.len() - 1].max(t[0] + f64::EPSILON));
+    let mut all: Vec<f64> = values.to_vec();
+    if let Some(e) = estimate {
+        all.extend_from_slice(e);
+    }
+    if let Some(r) = reference {
+        all.push(r);
+    }
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(fig.title, ("sans-serif", 26))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc(fig.y_label)
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let line = |v: &[f64]| t.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+    chart
+        .draw_series(LineSeries::new(line(values), BLUE.stroke_width(2)))?
+        .label(if fig.column.starts_with('z') {
+            "plant"
+        } else {
+            fig.y_label
+        })
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    if let Some(e) = estimate {
+        chart
+            .draw_series(LineSeries::new(line(e), RED.stroke_width(1)))?
+            .label("observer estimate")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    }
+    if let Some(r) = reference {
+        chart
+            .draw_series(LineSeries::new(
+                vec![(t0, r), (t1, r)],
+                BLACK.stroke_width(1),
+            ))?
+            .label(format!("target {r} N"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,206 @@
+//! Run statistics of the contact force over the evaluation window, as EN 50317 / EN 50367
+//! report them: mean Fm, standard deviation σ, Fm ± 3σ, actual max and min, contact loss.
+
+use serde::Serialize;
+
+use crate::engine::Sample;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Start of the window, s.
+    pub from: f64,
+    pub samples: u64,
+    /// Mean contact force Fm, N.
+    pub mean: f64,
+    /// Population standard deviation σ, N.
+    pub std: f64,
+    pub mean_plus_3std: f64,
+    pub mean_minus_3std: f64,
+    pub max: f64,
+    pub min: f64,
+    /// Percentage of samples with y ≤ 0.
+    pub contact_loss_percent: f64,
+    /// Mean over the largest whole number of catenary periods in the window (when the train moves
+    /// and at least one period fits), with that number: the integral action makes it y_d.
+    pub mean_whole_periods: Option<f64>,
+    pub whole_periods: u64,
+    pub target: f64,
+}
+
+/// Accumulates the statistics sample by sample (Welford's update: stable for long runs).
+#[derive(Debug, Clone)]
+pub struct SummaryBuilder {
+    from: f64,
+    periods_end: Option<f64>,
+    whole_periods: u64,
+    target: f64,
+    n: u64,
+    mean: f64,
+    m2: f64,
+    max: f64,
+    min: f64,
+    lost: u64,
+    periods_sum: f64,
+    periods_n: u64,
+}
+
+impl SummaryBuilder {
+    pub fn new(scenario: &protocol::Scenario) -> SummaryBuilder {
+        let from = scenario.simulation.evaluate_from;
+        let h = scenario.simulation.step;
+        // Whole periods in [from, duration]: the window is [from, from + m·P) in samples.
+        let (periods_end, whole_periods) = match scenario.catenary_period() {
+            Some(p) if p > 0.0 => {
+                let m = ((scenario.simulation.duration - from + 0.5 * h) / p).floor();
+                if m >= 1.0 {
+                    (Some(from + m * p), m as u64)
+                } else {
+                    (None, 0)
+                }
+            }
+            _ => (None, 0),
+        };
+        SummaryBuilder {
+            from,
+            periods_end,
+            whole_periods,
+            target: scenario.controller.target_force,
+            n: 0,
+            mean: 0.0,
+            m2: 0.0,
+            max: f64::NEG_INFINITY,
+            min: f64::INFINITY,
+            lost: 0,
+            periods_sum: 0.0,
+            periods_n: 0,
+        }
+    }
+
+    #[inline]
+    pub fn add(&mut self, sample: &Sample) {
+        // Window membership on the integer grid: t_k ≥ from up to half a step of round-off.
+        if sample.t < self.from - 1e-9 {
+            return;
+        }
+        let y = sample.y;
+        self.n += 1;
+        let delta = y - self.mean;
+        self.mean += delta / self.n as f64;
+        self.m2 += delta * (y - self.mean);
+        self.max = self.max.max(y);
+        self.min = self.min.min(y);
+        if y <= 0.0 {
+            self.lost += 1;
+        }
+        if let Some(end) = self.periods_end {
+            if sample.t < end - 1e-9 {
+                self.periods_sum += y;
+                self.periods_n += 1;
+            }
+        }
+    }
+
+    pub fn finish(&self) -> Summary {
+        let std = if self.n > 0 {
+            (self.m2 / self.n as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        let mean = if self.n > 0 { self.mean } else { f64::NAN };
+        Summary {
+            from: self.from,
+            samples: self.n,
+            mean,
+            std,
+            mean_plus_3std: mean + 3.0 * std,
+            mean_minus_3std: mean - 3.0 * std,
+            max: self.max,
+            min: self.min,
+            contact_loss_percent: if self.n > 0 {
+                100.0 * self.lost as f64 / self.n as f64
+            } else {
+                f64::NAN
+            },
+            mean_whole_periods: (self.periods_n > 0)
+                .then(|| self.periods_sum / self.periods_n as f64),
+            whole_periods: self.whole_periods,
+            target: self.target,
+        }
+    }
+}
+
+impl Summary {
+    pub fn to_text(&self) -> String {
+        let mut s = format!(
+            "contact force over t >= {} s ({} samples):\n\
+             \x20 Fm        {:10.4} N   (target {} N)\n\
+             \x20 sigma     {:10.4} N\n\
+             \x20 Fm + 3s   {:10.4} N\n\
+             \x20 Fm - 3s   {:10.4} N\n\
+             \x20 max       {:10.4} N\n\
+             \x20 min       {:10.4} N\n\
+             \x20 loss      {:10.4} %   (samples with y <= 0)\n",
+            self.from,
+            self.samples,
+            self.mean,
+            self.target,
+            self.std,
+            self.mean_plus_3std,
+            self.mean_minus_3std,
+            self.max,
+            self.min,
+            self.contact_loss_percent
+        );
+        if let Some(m) = self.mean_whole_periods {
+            s.push_str(&format!(
+                "  Fm over {} whole span periods {:.6} N (error {:+.2e} N)\n",
+                self.whole_periods,
+                m,
+                m - self.target
+            ));
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t: f64, y: f64) -> Sample {
+        Sample {
+            step: 0,
+            t,
+            s: 0.0,
+            k: 0.0,
+            y,
+            u: 0.0,
+            z: [0.0; 4],
+            zhat: [0.0; 4],
+            w: 0.0,
+        }
+    }
+
+    #[test]
+    fn statistics_of_a_known_series() {
+        let s = protocol::Scenario::from_toml_str(
+            include_str!("../../scenarios/paper.toml"),
+            std::path::Path::new("paper.toml"),
+        )
+        .unwrap();
+        let mut b = SummaryBuilder::new(&s);
+        b.add(&sample(1.0, 1e6)); // before the window: ignored
+        for (i, y) in [90.0, 110.0, 100.0, -10.0].iter().enumerate() {
+            b.add(&sample(2.0 + i as f64 * 0.001, *y));
+        }
+        let r = b.finish();
+        assert_eq!(r.samples, 4);
+        assert!((r.mean - 72.5).abs() < 1e-12);
+        let var = ((17.5f64).powi(2) + 37.5f64.powi(2) + 27.5f64.powi(2) + 82.5f64.powi(2)) / 4.0;
+        assert!((r.std - var.sqrt()).abs() < 1e-12);
+        assert_eq!((r.max, r.min), (110.0, -10.0));
+        assert_eq!(r.contact_loss_percent, 25.0);
+        // 3 s window at 0.78 s per span: 3 whole periods.
+        assert_eq!(r.whole_periods, 3);
+    }
+}

@@ -1,0 +1,132 @@
+//! Closed-loop checks of the in-process engine.
+
+use std::path::Path;
+
+use protocol::scenario::ObserverForm;
+use protocol::Scenario;
+
+use crate::engine::{Engine, Gains, Sample};
+use crate::reference::{self, Actuation};
+use crate::summary::SummaryBuilder;
+
+fn paper() -> Scenario {
+    Scenario::from_toml_str(
+        include_str!("../../scenarios/paper.toml"),
+        Path::new("paper.toml"),
+    )
+    .unwrap()
+}
+
+fn run(s: &Scenario) -> (Gains, Vec<Sample>) {
+    let d = design::design(s).unwrap();
+    let gains = Gains::of(&d);
+    let mut samples = Vec::new();
+    Engine::new(s, &gains)
+        .unwrap()
+        .run(|x| samples.push(*x))
+        .unwrap();
+    (gains, samples)
+}
+
+#[test]
+fn run_emits_n_plus_one_samples_on_the_integer_time_grid() {
+    let s = paper();
+    let (_, samples) = run(&s);
+    assert_eq!(samples.len(), 5001);
+    for (k, x) in samples.iter().enumerate() {
+        assert_eq!(x.step, k as u64);
+        assert_eq!(x.t, k as f64 * 0.001);
+        assert_eq!(x.y, x.k * x.z[0]);
+    }
+}
+
+#[test]
+fn integral_action_holds_the_mean_force_on_target() {
+    for (file, text) in [
+        ("paper.toml", include_str!("../../scenarios/paper.toml")),
+        (
+            "paper-200kmh.toml",
+            include_str!("../../scenarios/paper-200kmh.toml"),
+        ),
+    ] {
+        let s = Scenario::from_toml_str(text, Path::new(file)).unwrap();
+        let (_, samples) = run(&s);
+        let mut b = SummaryBuilder::new(&s);
+        samples.iter().for_each(|x| b.add(x));
+        let r = b.finish();
+        let m = r.mean_whole_periods.unwrap();
+        assert!(r.whole_periods >= 2, "{file}");
+        assert!(
+            (m - 100.0).abs() < 0.05,
+            "{file}: Fm over whole periods {m}"
+        );
+        assert_eq!(r.contact_loss_percent, 0.0, "{file}");
+    }
+}
+
+fn rms_difference(a: &[f64], b: &[f64], from: usize) -> f64 {
+    let n = a.len() - from;
+    let sum: f64 = a[from..]
+        .iter()
+        .zip(&b[from..])
+        .map(|(x, y)| (x - y).powi(2))
+        .sum();
+    (sum / n as f64).sqrt()
+}
+
+/// The sampled-data loop against the continuous-time loop with the same gains, on scenarios other
+/// than the shipped ones: other speeds, the normalised observer, a non-zero initial state and
+/// estimate, other pantograph and catenary numbers.
+#[test]
+fn sampled_data_loop_tracks_the_continuous_loop_within_a_tenth_of_a_newton() {
+    let mut cases = Vec::new();
+    for speed in [120.0, 250.0, 350.0] {
+        let mut s = paper();
+        s.train.speed_kmh = speed;
+        cases.push(s);
+    }
+    let mut s = paper();
+    s.observer.form = ObserverForm::Normalized;
+    s.train.speed_kmh = 280.0;
+    cases.push(s);
+    let mut s = paper();
+    s.pantograph.initial_state = [0.01, 0.0, 0.02, 0.0];
+    s.observer.initial_estimate = [0.0, 0.1, 0.0, 0.0];
+    s.controller.target_force = 150.0;
+    cases.push(s);
+    let mut s = paper();
+    s.pantograph.m1 = 6.0;
+    s.pantograph.b2 = 50.0;
+    s.catenary.k0 = 4000.0;
+    s.catenary.v = 0.3;
+    s.catenary.span = 55.0;
+    s.observer.gamma = 30.0;
+    cases.push(s);
+    for s in cases {
+        let (gains, samples) = run(&s);
+        let y: Vec<f64> = samples.iter().map(|x| x.y).collect();
+        let continuous = reference::contact_force(&s, &gains, 50, Actuation::Continuous);
+        let held = reference::contact_force(&s, &gains, 50, Actuation::ZeroOrderHold);
+        let label = format!("speed {} form {:?}", s.train.speed_kmh, s.observer.form);
+        let whole = rms_difference(&y, &continuous, 0);
+        let window = rms_difference(&y, &continuous, 2000);
+        assert!(
+            whole < 0.1 && window < 0.1,
+            "{label}: RMS {whole} N (run), {window} N (window)"
+        );
+        // The observer's and integrator's sampling add nothing beyond the actuator's hold.
+        let hold_only = rms_difference(&held, &continuous, 0);
+        assert!(
+            whole < 1.05 * hold_only + 1e-3,
+            "{label}: {whole} vs hold alone {hold_only}"
+        );
+    }
+}
+
+#[test]
+fn the_run_is_deterministic() {
+    let s = paper();
+    let (_, a) = run(&s);
+    let (_, b) = run(&s);
+    assert_eq!(a, b);
+}
