@@ -190,3 +190,15 @@ mod tests {
         assert!(c.outputs().actuation.is_sign_positive());
     }
 }
+
+/// The control law with the gains of a design report file, for the `controller gains` command.
+pub fn describe_design_file(path: &std::path::Path) -> Result<String, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let g = protocol::gains::DesignGains::from_json(&text)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let k = g.controller.k;
+    Ok(format!(
+        "u = -K [zhat1, zhat2, zhat3, zhat4, w],  dw/dt = y_d - y\n  K = [{:e}, {:e}, {:e}, {:e}, {:e}]\n",
+        k[0], k[1], k[2], k[3], k[4]
+    ))
+}

@@ -6,7 +6,8 @@
 //! certify every frozen k in [K̲, K̄] and, through the common X, any variation of k(t) (ERRATA 8).
 //!
 //! Objective: maximise tr(X_s) in the scaled coordinates (see `scaling`), i.e. the smallest
-//! gain that meets the region; strictness is a margin ε·I on every inequality.
+//! gain that meets the region. Strictness: the region is tightened by δ = RATE_MARGIN·(β − α) on
+//! both sides, so the non-strict solver constraints imply the strict LMIs for X ≻ 0.
 
 use nalgebra::{DMatrix, DVector, RowVector5};
 use plant::{Pantograph, Polytope};
@@ -14,7 +15,7 @@ use protocol::ControllerGains;
 
 use crate::linalg::{dyn_of, eigenvalues, real_range, spd_inverse, sym_eig_range};
 use crate::scaling::{balance, diag, spectral_radius};
-use crate::{Check, DesignError, LmiMargin, SolveInfo, MARGIN};
+use crate::{largest_feasible, Check, DesignError, LmiMargin, SolveInfo, RATE_MARGIN};
 
 /// Result of the controller synthesis, with its verification.
 #[derive(Debug, Clone)]
@@ -165,65 +166,67 @@ pub fn synthesize(
     })
 }
 
-/// One solve of (10) in scaled coordinates: returns X_s.
-fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
+/// Problem (10) in scaled coordinates with the vertex LMIs `which` (indices into CONSTRAINTS).
+fn problem(
+    d: &Data,
+    alpha: f64,
+    beta: f64,
+    which: &[usize],
+) -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
     let n = 5;
-    // The LMIs are homogeneous in (X, GGᵀ): the solution's size is set by GGᵀ, so is ε.
+    // Strictness as a rate margin (α + δ, β − δ) rather than an absolute ε·I: the LMIs are
+    // homogeneous in (X, GGᵀ), so an absolute margin would depend on the solution's size.
+    let delta = RATE_MARGIN * (beta - alpha);
     let ggt = &d.g * d.g.transpose();
-    let eye = DMatrix::<f64>::identity(n, n) * (MARGIN * ggt.norm());
-    let build = |which: &[usize]| -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
-        let mut p = lmi::Problem::new();
-        let x = p.sym_var(n);
-        let xe = lmi::SymExpr::var(&x);
-        p.psd("X > 0", xe.plus_constant(&(-&eye)))?;
-        for &c in which {
-            let (i, upper) = (c / 2, c % 2 == 0);
-            let m = xe.lyapunov(&d.f[i]).plus_constant(&(-&ggt));
-            if upper {
-                p.nsd(
-                    CONSTRAINTS[c],
-                    m.plus(&xe.scale(2.0 * alpha)).plus_constant(&eye),
-                )?;
-            } else {
-                p.psd(
-                    CONSTRAINTS[c],
-                    m.plus(&xe.scale(2.0 * beta)).plus_constant(&(-&eye)),
-                )?;
-            }
+    let mut p = lmi::Problem::new();
+    let x = p.sym_var(n);
+    let xe = lmi::SymExpr::var(&x);
+    p.psd("X > 0", xe.clone())?;
+    for &c in which {
+        let (i, upper) = (c / 2, c % 2 == 0);
+        let m = xe.lyapunov(&d.f[i]).plus_constant(&(-&ggt));
+        if upper {
+            p.nsd(CONSTRAINTS[c], m.plus(&xe.scale(2.0 * (alpha + delta))))?;
+        } else {
+            p.psd(CONSTRAINTS[c], m.plus(&xe.scale(2.0 * (beta - delta))))?;
         }
-        p.maximize_trace(&x);
-        Ok((p, x))
-    };
+    }
+    p.maximize_trace(&x);
+    Ok((p, x))
+}
+
+/// One solve of (10) in scaled coordinates: returns X_s. On failure, names the first vertex LMI
+/// that cannot hold even alone, and the largest α that is feasible with this β.
+fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
     let all = [0, 1, 2, 3];
-    let (problem, x) = build(&all).map_err(|source| DesignError::Solve {
+    let (p, x) = problem(d, alpha, beta, &all).map_err(|source| DesignError::Solve {
         design: "controller",
         lmi: "(10)".into(),
         source,
+        hint: String::new(),
     })?;
-    match problem.solve() {
-        Ok(sol) => Ok((x.value(&sol.x), SolveInfo::from(&sol))),
-        Err(source) => {
-            // Name the culprit: the first LMI that cannot hold even alone (with X > 0).
-            let culprit = all
-                .iter()
-                .find(|&&c| {
-                    build(&[c]).map_or(false, |(p, _)| {
-                        matches!(
-                            p.solve(),
-                            Err(lmi::LmiError::Infeasible { .. }
-                                | lmi::LmiError::SolverPanic { .. })
-                        )
-                    })
-                })
-                .map(|&c| CONSTRAINTS[c].to_string())
-                .unwrap_or_else(|| "(10), the four vertex LMIs jointly".to_string());
-            Err(DesignError::Solve {
-                design: "controller",
-                lmi: culprit,
-                source,
-            })
-        }
-    }
+    let source = match p.solve() {
+        Ok(sol) => return Ok((x.value(&sol.x), SolveInfo::from(&sol))),
+        Err(source) => source,
+    };
+    let solves = |alpha: f64, which: &[usize]| {
+        problem(d, alpha, beta, which).is_ok_and(|(p, _)| p.solve().is_ok())
+    };
+    let lmi = all
+        .iter()
+        .find(|&&c| !solves(alpha, &[c]))
+        .map(|&c| CONSTRAINTS[c].to_string())
+        .unwrap_or_else(|| "(10), the four vertex LMIs jointly".to_string());
+    let hint = match largest_feasible(0.0, alpha, |a| solves(a, &all)) {
+        Some(a) => format!("; the largest feasible alpha with beta = {beta} is about {a:.4}"),
+        None => format!("; no alpha >= 0 is feasible with beta = {beta}"),
+    };
+    Err(DesignError::Solve {
+        design: "controller",
+        lmi,
+        source,
+        hint,
+    })
 }
 
 const CONSTRAINTS: [&str; 4] = [

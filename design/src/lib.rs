@@ -16,12 +16,30 @@ pub use controller::ControllerDesign;
 pub use observer::ObserverDesign;
 pub use report::DesignReport;
 
-/// Strictness margin ε of every LMI, in the scaled coordinates where the matrix variable has a
-/// unit diagonal (so ε is relative to the solution's size).
-pub const MARGIN: f64 = 1e-5;
+/// Relative tightening of the decay rates that turns the solver's non-strict constraints into
+/// the strict LMIs of the paper (see the controller and observer modules).
+pub const RATE_MARGIN: f64 = 1e-4;
 
 /// Grid points on [K̲, K̄] for the a-posteriori checks.
 pub const GRID_POINTS: usize = 401;
+
+/// Largest x in [lo, hi] with `feasible(x)`, by bisection to hi/4096 (None if lo fails).
+/// Used only to explain an infeasible design.
+fn largest_feasible(lo: f64, hi: f64, feasible: impl Fn(f64) -> bool) -> Option<f64> {
+    if !feasible(lo) {
+        return None;
+    }
+    let (mut ok, mut bad) = (lo, hi);
+    while bad - ok > hi.abs().max(1.0) / 4096.0 {
+        let mid = 0.5 * (ok + bad);
+        if feasible(mid) {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    Some(ok)
+}
 
 /// A failed a-posteriori check.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,12 +53,13 @@ pub struct Check {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DesignError {
-    #[error("{design} design: LMI {lmi}: {source}")]
+    #[error("{design} design: LMI {lmi}: {source}{hint}")]
     Solve {
         design: &'static str,
         lmi: String,
-        #[source]
         source: lmi::LmiError,
+        /// How far from feasible: the largest feasible value of the design parameter.
+        hint: String,
     },
     #[error("{} design rejected by the a-posteriori check `{}` at {}: value {:e}, required {}",
         .0.design, .0.check, .0.at, .0.value, .0.allowed)]

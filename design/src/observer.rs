@@ -8,6 +8,7 @@
 //!   in k and certify every k(t) in [K̲, K̄], however fast it varies.
 //!
 //! Objective: maximise tr(P_s) in scaled coordinates: the smallest gains that certify γ.
+//! Strictness: the rate is tightened to γ + RATE_MARGIN·max(γ, 1).
 
 use nalgebra::{DMatrix, DVector, RowVector4};
 use plant::{Pantograph, Polytope};
@@ -16,7 +17,7 @@ use protocol::ObserverGains;
 
 use crate::linalg::{dyn_of, eigenvalues, real_range, spd_inverse, sym_eig_range};
 use crate::scaling::{balance, diag};
-use crate::{Check, DesignError, LmiMargin, SolveInfo, MARGIN};
+use crate::{largest_feasible, Check, DesignError, LmiMargin, SolveInfo, RATE_MARGIN};
 
 #[derive(Debug, Clone)]
 pub struct ObserverDesign {
@@ -35,10 +36,19 @@ pub struct ObserverDesign {
     /// max over the grid of λ_max((A−LC)ᵀP + P(A−LC) + 2γP) in scaled coordinates: < 0 certifies
     /// decay rate γ at every frozen k of the grid.
     pub grid_lmi_margin: f64,
+    /// Largest eigenvalue modulus of the error dynamics over the grid, 1/s: sets how finely the
+    /// sampled-data observer must integrate (see `substeps`).
+    pub fastest_mode: f64,
     pub grid_points: usize,
 }
 
 impl ObserverDesign {
+    /// RK4 substeps per communication step h so that h·|λ|max per substep stays ≤ 1 (RK4 is
+    /// stable to 2.78 on the negative real axis and accurate well inside it).
+    pub fn substeps(&self, h: f64) -> u32 {
+        (h * self.fastest_mode).ceil().clamp(1.0, 1e6) as u32
+    }
+
     /// Whether the decay rate γ holds on the whole grid (always true for the normalised form).
     pub fn grid_certified(&self) -> bool {
         self.grid_lmi_margin < 0.0
@@ -150,8 +160,14 @@ pub fn synthesize(
     }
     let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
     let mut grid_lmi_margin = f64::NEG_INFINITY;
+    let mut fastest_mode = 0.0f64;
     for k in polytope.grid(grid_points) {
-        let (lo, hi) = real_range(&eigenvalues(&error_matrix(k)));
+        let eigs = eigenvalues(&error_matrix(k));
+        fastest_mode = eigs
+            .iter()
+            .map(|[re, im]| re.hypot(*im))
+            .fold(fastest_mode, f64::max);
+        let (lo, hi) = real_range(&eigs);
         grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
         grid_lmi_margin = grid_lmi_margin.max(decay_lmi(k));
         // Between the vertices only the normalised form is guaranteed the rate γ; the paper form
@@ -191,10 +207,44 @@ pub fn synthesize(
         vertex_eigenvalues,
         grid_real_part,
         grid_lmi_margin,
+        fastest_mode,
         grid_points: grid_points.max(2),
     })
 }
 
+/// Scaled problem data of (14).
+struct Scaled {
+    a: [DMatrix<f64>; 2],
+    c: [DMatrix<f64>; 2],
+}
+
+/// Problem (14) in scaled coordinates with the vertex LMIs `which`.
+fn problem(
+    d: &Scaled,
+    gamma: f64,
+    which: &[usize],
+) -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
+    // Strictness as a rate margin γ + δ (homogeneous in (P, CᵀC), unlike an absolute ε·I).
+    let delta = RATE_MARGIN * gamma.max(1.0);
+    let mut p = lmi::Problem::new();
+    let x = p.sym_var(4);
+    let pe = lmi::SymExpr::var(&x);
+    p.psd("P > 0", pe.clone())?;
+    for &i in which {
+        let ctc = d.c[i].transpose() * &d.c[i];
+        p.nsd(
+            CONSTRAINTS[i],
+            pe.lyapunov(&d.a[i].transpose())
+                .plus(&pe.scale(2.0 * (gamma + delta)))
+                .plus_constant(&(-ctc)),
+        )?;
+    }
+    p.maximize_trace(&x);
+    Ok((p, x))
+}
+
+/// One solve of (14) in scaled coordinates: returns P_s. On failure, names the vertex LMI that
+/// cannot hold alone and the largest feasible γ.
 fn solve_scaled(
     a: &[DMatrix<f64>; 2],
     c: &[DMatrix<f64>; 2],
@@ -202,59 +252,38 @@ fn solve_scaled(
     gamma: f64,
 ) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
     let (tm, ti) = (diag(t), diag(&t.map(|x| 1.0 / x)));
-    let a_s = [&tm * &a[0] * &ti, &tm * &a[1] * &ti];
-    let c_s = [&c[0] * &ti, &c[1] * &ti];
-    // Homogeneous in (P, CᵀC): the solution's size, and so ε, is set by CᵀC.
-    let scale = c_s
-        .iter()
-        .map(|c| (c.transpose() * c).norm())
-        .fold(0.0, f64::max);
-    let eye = DMatrix::<f64>::identity(4, 4) * (MARGIN * scale);
-    let build = |which: &[usize]| -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
-        let mut p = lmi::Problem::new();
-        let x = p.sym_var(4);
-        let pe = lmi::SymExpr::var(&x);
-        p.psd("P > 0", pe.plus_constant(&(-&eye)))?;
-        for &i in which {
-            let ctc = c_s[i].transpose() * &c_s[i];
-            p.nsd(
-                CONSTRAINTS[i],
-                pe.lyapunov(&a_s[i].transpose())
-                    .plus(&pe.scale(2.0 * gamma))
-                    .plus_constant(&(-ctc + &eye)),
-            )?;
-        }
-        p.maximize_trace(&x);
-        Ok((p, x))
+    let d = Scaled {
+        a: [&tm * &a[0] * &ti, &tm * &a[1] * &ti],
+        c: [&c[0] * &ti, &c[1] * &ti],
     };
-    let (problem, x) = build(&[0, 1]).map_err(|source| DesignError::Solve {
+    let (p, x) = problem(&d, gamma, &[0, 1]).map_err(|source| DesignError::Solve {
         design: "observer",
         lmi: "(14)".into(),
         source,
+        hint: String::new(),
     })?;
-    match problem.solve() {
-        Ok(sol) => Ok((x.value(&sol.x), SolveInfo::from(&sol))),
-        Err(source) => {
-            let culprit = [0, 1]
-                .iter()
-                .find(|&&i| {
-                    build(&[i]).map_or(false, |(p, _)| {
-                        matches!(
-                            p.solve(),
-                            Err(lmi::LmiError::Infeasible { .. }
-                                | lmi::LmiError::SolverPanic { .. })
-                        )
-                    })
-                })
-                .map(|&i| CONSTRAINTS[i].to_string())
-                .unwrap_or_else(|| "(14), both vertex LMIs jointly".to_string());
-            Err(DesignError::Solve {
-                design: "observer",
-                lmi: culprit,
-                source,
-            })
-        }
-    }
+    let source = match p.solve() {
+        Ok(sol) => return Ok((x.value(&sol.x), SolveInfo::from(&sol))),
+        Err(source) => source,
+    };
+    let solves = |gamma: f64, which: &[usize]| {
+        problem(&d, gamma, which).is_ok_and(|(p, _)| p.solve().is_ok())
+    };
+    let lmi = [0, 1]
+        .iter()
+        .find(|&&i| !solves(gamma, &[i]))
+        .map(|&i| CONSTRAINTS[i].to_string())
+        .unwrap_or_else(|| "(14), both vertex LMIs jointly".to_string());
+    let hint = match largest_feasible(0.0, gamma, |g| solves(g, &[0, 1])) {
+        Some(g) => format!("; the largest feasible gamma is about {g:.4}"),
+        None => "; infeasible even for gamma = 0".to_string(),
+    };
+    Err(DesignError::Solve {
+        design: "observer",
+        lmi,
+        source,
+        hint,
+    })
 }
 
 const CONSTRAINTS: [&str; 2] = [

@@ -51,6 +51,8 @@ pub struct ObserverReport {
     /// max over the grid of the decay LMI's largest eigenvalue (< 0: rate γ certified there).
     pub grid_lmi_margin: f64,
     pub grid_certified: bool,
+    /// Largest |λ| of the error dynamics over the grid, 1/s.
+    pub fastest_mode: f64,
     pub lmi_margins: Vec<LmiMargin>,
     pub solver: SolveInfo,
 }
@@ -102,6 +104,7 @@ impl DesignReport {
                 grid_real_part: o.grid_real_part.into(),
                 grid_lmi_margin: o.grid_lmi_margin,
                 grid_certified: o.grid_certified(),
+                fastest_mode: o.fastest_mode,
                 lmi_margins: o.lmi_margins.clone(),
                 solver: o.solver.clone(),
             },
@@ -218,6 +221,7 @@ impl DesignReport {
                 "WARNING: rate gamma not certified between the vertices"
             }
         );
+        let _ = writeln!(s, "  fastest mode   {:.1} 1/s", o.fastest_mode);
         for m in &o.lmi_margins {
             let _ = writeln!(s, "  {:<44} {:+.3e}  ({})", m.name, m.value, m.required);
         }

@@ -139,17 +139,31 @@ fn the_design_is_reproducible_bit_for_bit() {
 }
 
 #[test]
-fn infeasible_observer_rate_is_reported_with_the_lmi() {
-    // The largest feasible γ for Table 1 is about 80 (ERRATA 6).
+fn unreachable_observer_rate_is_refused_not_returned() {
+    // L = ½P⁻¹Cᵀ can place the modes arbitrarily far left, but γ = 5000 asks for modes near
+    // −1.5e5 1/s: the solve or the check must refuse it, never hand out an unverified design.
     let mut s = paper();
-    s.observer.gamma = 200.0;
+    s.observer.gamma = 5000.0;
     match design(&s) {
         Err(DesignError::Solve { design, lmi, .. }) => {
             assert_eq!(design, "observer");
             assert!(lmi.contains("(14)"), "{lmi}");
         }
-        other => panic!("expected an observer solve error, got {other:?}"),
+        Err(DesignError::Check(c)) => assert_eq!(c.design, "observer"),
+        Ok(d) => panic!("expected a refusal, got {:?}", d.observer.gains),
     }
+}
+
+#[test]
+fn fast_observers_get_enough_substeps() {
+    let mut s = paper();
+    s.observer.gamma = 200.0;
+    let d = design(&s).unwrap();
+    // Error modes reach about −6.4e3 1/s: at h = 1 ms that needs ≥ 7 RK4 substeps.
+    assert!(d.observer.fastest_mode > 5e3, "{}", d.observer.fastest_mode);
+    let n = d.observer.substeps(1e-3);
+    assert!(n as f64 >= 1e-3 * d.observer.fastest_mode, "{n}");
+    assert_eq!(design(&paper()).unwrap().observer.substeps(1e-3), 1);
 }
 
 #[test]

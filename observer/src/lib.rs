@@ -29,6 +29,7 @@ pub struct Observer {
     gains: ObserverGains,
     k0: f64,
     h: f64,
+    substeps: u32,
     step: u64,
     /// ẑ at the last committed communication point (ẑ_k−1 while at step k).
     estimate: Vector4<f64>,
@@ -41,13 +42,20 @@ pub struct Observer {
 
 impl Observer {
     /// Instantiates the observer from its part of the scenario and the design's gains.
-    pub fn new(scenario: &Scenario, polytope: Polytope, gains: ObserverGains) -> Observer {
+    /// `substeps`: RK4 steps per communication step (at least 1).
+    pub fn new(
+        scenario: &Scenario,
+        polytope: Polytope,
+        gains: ObserverGains,
+        substeps: u32,
+    ) -> Observer {
         Observer {
             pantograph: Pantograph::from_config(&scenario.pantograph),
             polytope,
             gains,
             k0: scenario.catenary.k0,
             h: scenario.simulation.step,
+            substeps: substeps.max(1),
             step: 0,
             estimate: Vector4::from(scenario.observer.initial_estimate),
             last_force: 0.0,
@@ -90,17 +98,22 @@ impl Observer {
         let (y0, k0) = (self.last_force, self.last_stiffness);
         let (y1, k1) = (self.input.force, self.input.stiffness);
         let u = self.input.previous_actuation;
-        let h = self.h;
-        rk4_step(
-            |tau, z| {
-                // First-order hold of the measurement between the two samples (tau in [0, h]).
-                let a = tau / h;
-                self.derivative(z, y0 + a * (y1 - y0), k0 + a * (k1 - k0), u)
-            },
-            0.0,
-            &self.estimate,
-            h,
-        )
+        let (h, n) = (self.h, self.substeps);
+        let dt = h / n as f64;
+        let mut z = self.estimate;
+        for j in 0..n {
+            z = rk4_step(
+                |tau, z| {
+                    // First-order hold of the measurement between the samples (tau in [0, h]).
+                    let a = tau / h;
+                    self.derivative(z, y0 + a * (y1 - y0), k0 + a * (k1 - k0), u)
+                },
+                j as f64 * h / n as f64,
+                &z,
+                dt,
+            );
+        }
+        z
     }
 }
 
@@ -215,6 +228,7 @@ mod tests {
             &s,
             Polytope::new(1800.0, 5400.0),
             ObserverGains::Normalized([9.0; 4]),
+            1,
         );
         obs.initialize().unwrap();
         obs.set_inputs(&input(50.0, 3000.0, 7.0));
@@ -228,7 +242,7 @@ mod tests {
         let s = paper();
         let poly = Polytope::new(1800.0, 5400.0);
         let gains = ObserverGains::Paper([[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]]);
-        let mut obs = Observer::new(&s, poly, gains);
+        let mut obs = Observer::new(&s, poly, gains, 1);
         obs.initialize().unwrap();
         let k = 3000.0;
         obs.set_inputs(&input(0.0, k, 0.0));
@@ -257,6 +271,7 @@ mod tests {
             &s,
             poly,
             ObserverGains::Paper([[0.1, 1.0, 0.1, 0.2], [0.3, 3.0, 0.3, 0.6]]),
+            1,
         );
         obs.initialize().unwrap();
         for k in 0..10 {
@@ -272,7 +287,7 @@ mod tests {
     fn snapshot_round_trip() {
         let s = paper();
         let poly = Polytope::new(1800.0, 5400.0);
-        let mut obs = Observer::new(&s, poly, ObserverGains::Normalized([0.1, 1.0, 0.1, 0.2]));
+        let mut obs = Observer::new(&s, poly, ObserverGains::Normalized([0.1, 1.0, 0.1, 0.2]), 1);
         obs.initialize().unwrap();
         obs.set_inputs(&input(10.0, 3000.0, 1.0));
         obs.do_step(0).unwrap();
@@ -284,4 +299,23 @@ mod tests {
         obs.set_inputs(&input(20.0, 3100.0, 2.0));
         assert_eq!(obs.outputs(), expected);
     }
+}
+
+/// The observer law with the gains of a design report file, for the `observer gains` command.
+pub fn describe_design_file(path: &std::path::Path) -> Result<String, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let g = protocol::gains::DesignGains::from_json(&text)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let v = |l: &[f64; 4]| format!("[{:e}, {:e}, {:e}, {:e}]", l[0], l[1], l[2], l[3]);
+    Ok(match g.observer.l {
+        ObserverGains::Paper([l1, l2]) => format!(
+            "dzhat/dt = A(k) zhat + B u + (mu1(k) L1 + mu2(k) L2) (y - k zhat1)\n  L1 = {}\n  L2 = {}\n",
+            v(&l1),
+            v(&l2)
+        ),
+        ObserverGains::Normalized(l) => format!(
+            "dzhat/dt = A(k) zhat + B u + L K0 (y/k - zhat1)\n  L = {}\n",
+            v(&l)
+        ),
+    })
 }

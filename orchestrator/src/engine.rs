@@ -14,7 +14,9 @@
 //! 5. if k = N, stop
 //! 6. plant ← u_k, held on [t_k, t_k+1); every participant commits step k (`do_step(k)`): the
 //!    plant integrates to t_k+1 with RK4 (`plant_substeps` per step, stiffness k(s(t)) at every
-//!    stage), observer and controller store ẑ_k, w_k and the measurement of step k.
+//!    stage), observer and controller store ẑ_k, w_k and the measurement of step k. The observer
+//!    integrates each interval with `observer_substeps` RK4 steps, fixed by the design from its
+//!    fastest error mode so that a fast observer stays stable at the communication step.
 //!
 //! At k = 0 the observer outputs its initial estimate and the controller w_0 = 0. Nothing at step
 //! k uses a value of step k+1, and no participant runs ahead of the others.
@@ -43,14 +45,17 @@ pub struct Gains {
     pub polytope: Polytope,
     pub controller: ControllerGains,
     pub observer: ObserverGains,
+    /// RK4 substeps of the observer per communication step (from its fastest mode).
+    pub observer_substeps: u32,
 }
 
 impl Gains {
-    pub fn of(design: &design::Design) -> Gains {
+    pub fn of(design: &design::Design, scenario: &Scenario) -> Gains {
         Gains {
             polytope: design.polytope,
             controller: design.controller.gains,
             observer: design.observer.gains,
+            observer_substeps: design.observer.substeps(scenario.simulation.step),
         }
     }
 }
@@ -68,7 +73,12 @@ impl Engine {
     /// Instantiates and initialises the three participants.
     pub fn new(scenario: &Scenario, gains: &Gains) -> Result<Engine, StepError> {
         let mut plant = Plant::new(scenario);
-        let mut observer = observer::Observer::new(scenario, gains.polytope, gains.observer);
+        let mut observer = observer::Observer::new(
+            scenario,
+            gains.polytope,
+            gains.observer,
+            gains.observer_substeps,
+        );
         let mut controller = controller::Controller::new(scenario, gains.controller);
         plant.initialize()?;
         observer.initialize()?;

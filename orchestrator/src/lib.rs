@@ -22,7 +22,6 @@ pub enum OrchestratorError {
     #[error("{}: {source}", scenario.display())]
     Design {
         scenario: PathBuf,
-        #[source]
         source: design::DesignError,
     },
     #[error("run failed: {0}")]
@@ -88,7 +87,7 @@ pub fn run_in_process(
     csv: Option<&Path>,
     mut progress: impl FnMut(u64),
 ) -> Result<Summary, OrchestratorError> {
-    let gains = Gains::of(&prepared.design);
+    let gains = Gains::of(&prepared.design, &prepared.scenario);
     let mut engine = Engine::new(&prepared.scenario, &gains)?;
     let mut writer = csv.map(csv::CsvWriter::create).transpose()?;
     let mut summary = SummaryBuilder::new(&prepared.scenario);

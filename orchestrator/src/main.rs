@@ -76,13 +76,8 @@ fn main() -> ExitCode {
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let mut message = format!("error: {e}");
-            let mut source = std::error::Error::source(&e);
-            while let Some(s) = source {
-                message.push_str(&format!("\n  caused by: {s}"));
-                source = s.source();
-            }
-            eprintln!("{message}");
+            // Every error's message already includes its cause.
+            eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
     }

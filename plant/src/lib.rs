@@ -7,6 +7,7 @@ pub mod catenary;
 pub mod integrator;
 pub mod model;
 pub mod participant;
+pub mod tools;
 
 pub use model::{Pantograph, Polytope};
 pub use participant::Plant;

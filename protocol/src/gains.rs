@@ -29,3 +29,54 @@ impl ObserverGains {
         }
     }
 }
+
+/// The gains part of the orchestrator's design report (`orchestrator design --json`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct DesignGains {
+    pub controller: ControllerGains,
+    pub observer: ObserverPart,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct ObserverPart {
+    pub form: ObserverForm,
+    #[serde(rename = "L")]
+    pub l: ObserverGains,
+}
+
+impl DesignGains {
+    /// Parses a design report; the gains' structure must match the declared observer form.
+    pub fn from_json(text: &str) -> Result<DesignGains, String> {
+        let g: DesignGains = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        if g.observer.l.form() != g.observer.form {
+            return Err(format!(
+                "observer.L has the structure of form `{}` but observer.form is `{}`",
+                g.observer.l.form().as_str(),
+                g.observer.form.as_str()
+            ));
+        }
+        Ok(g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_both_observer_forms_and_refuses_a_mismatch() {
+        let paper = r#"{"controller": {"K": [1, 2, 3, 4, 5]},
+            "observer": {"form": "paper", "L": [[1, 2, 3, 4], [5, 6, 7, 8]]}}"#;
+        let g = DesignGains::from_json(paper).unwrap();
+        assert_eq!(g.controller.k, [1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(g.observer.l.form(), ObserverForm::Paper);
+        let normalized = r#"{"controller": {"K": [1, 2, 3, 4, 5]},
+            "observer": {"form": "normalized", "L": [1, 2, 3, 4]}}"#;
+        assert!(DesignGains::from_json(normalized).is_ok());
+        let mismatch = normalized.replace("normalized", "paper");
+        assert!(DesignGains::from_json(&mismatch)
+            .unwrap_err()
+            .contains("observer.form"));
+        assert!(DesignGains::from_json(r#"{"controller": {"K": [1, 2]}}"#).is_err());
+    }
+}

@@ -1,0 +1,67 @@
+//! `plant`: the pantograph-catenary plant.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use plant::tools;
+
+#[derive(Parser)]
+#[command(
+    name = "plant",
+    version,
+    about = "Pantograph-catenary plant of the PAC co-simulation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print A(k), B, C(k) at the polytope's vertices and the open-loop eigenvalues.
+    Model { scenario: PathBuf },
+    /// Run the plant alone under a recorded actuator force (CSV `t,u`, u_k held on each step).
+    Simulate {
+        scenario: PathBuf,
+        #[arg(long, value_name = "FILE")]
+        input: PathBuf,
+        /// Output CSV (`t,s,k,y,z1..z4`); standard output when absent.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Model { scenario } => {
+            let s = protocol::Scenario::load(&scenario)?;
+            print!("{}", tools::describe_model(&s));
+        }
+        Command::Simulate {
+            scenario,
+            input,
+            csv,
+        } => {
+            let s = protocol::Scenario::load(&scenario)?;
+            let u = tools::read_actuation(&input, &s)?;
+            let text = tools::outputs_csv(&s, &tools::simulate_open_loop(&s, &u)?);
+            match csv {
+                Some(path) => std::fs::write(&path, text)
+                    .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?,
+                None => print!("{text}"),
+            }
+        }
+    }
+    Ok(())
+}
