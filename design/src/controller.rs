@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, DVector, RowVector5};
 use plant::{Pantograph, Polytope};
 use protocol::ControllerGains;
 
-use crate::linalg::{dyn_of, eigenvalues, real_range, spd_inverse, sym_eig_range};
+use crate::linalg::{dyn_of, eigenvalues, spd_inverse, sym_eig_range};
 use crate::scaling::{balance, diag, spectral_radius};
 use crate::{largest_feasible, Check, DesignError, LmiMargin, SolveInfo, RATE_MARGIN};
 
@@ -136,7 +136,13 @@ pub fn synthesize(
     let vertex_eigenvalues = [region(polytope.k_min), region(polytope.k_max)];
     let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
     for k in polytope.grid(grid_points) {
-        let (lo, hi) = real_range(&region(k));
+        let (lo, hi) = pantograph
+            .closed_loop(k, &gain)
+            .complex_eigenvalues()
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
+                (lo.min(l.re), hi.max(l.re))
+            });
         for (value, ok) in [(hi, hi <= -alpha), (lo, lo >= -beta)] {
             if !ok {
                 return Err(DesignError::Check(Check {
@@ -181,7 +187,11 @@ fn problem(
     let mut p = lmi::Problem::new();
     let x = p.sym_var(n);
     let xe = lmi::SymExpr::var(&x);
-    p.psd("X > 0", xe.clone())?;
+    // X ⪰ 0 needs no cone of its own when both bounds are present: lower − upper = 2(β−α)X ⪰ 0.
+    // (X ≻ 0 is still verified afterwards.) A single-LMI problem keeps it explicitly.
+    if which.len() < 4 {
+        p.psd("X > 0", xe.clone())?;
+    }
     for &c in which {
         let (i, upper) = (c / 2, c % 2 == 0);
         let m = xe.lyapunov(&d.f[i]).plus_constant(&(-&ggt));

@@ -10,7 +10,7 @@
 //! Objective: maximise tr(P_s) in scaled coordinates: the smallest gains that certify γ.
 //! Strictness: the rate is tightened to γ + RATE_MARGIN·max(γ, 1).
 
-use nalgebra::{DMatrix, DVector, RowVector4};
+use nalgebra::{DMatrix, DVector, Matrix4, RowVector4, Vector4};
 use plant::{Pantograph, Polytope};
 use protocol::scenario::ObserverForm;
 use protocol::ObserverGains;
@@ -108,22 +108,30 @@ pub fn synthesize(
     let p = &tm * &p_s * &tm;
 
     // Error dynamics at frozen k: A(k) − L(k)·C(k), with the scheduled gain of the paper form.
-    let error_matrix = |k: f64| -> DMatrix<f64> {
+    // Fixed-size arithmetic: these run on every grid point.
+    let error_matrix = |k: f64| -> Matrix4<f64> {
         let (l, c) = match &gains {
             ObserverGains::Paper([l1, l2]) => {
                 let (mu1, mu2) = polytope.weights(k);
-                let l: Vec<f64> = (0..4).map(|j| mu1 * l1[j] + mu2 * l2[j]).collect();
-                (l, Pantograph::c(k))
+                (
+                    Vector4::from(*l1) * mu1 + Vector4::from(*l2) * mu2,
+                    Pantograph::c(k),
+                )
             }
-            ObserverGains::Normalized(l) => (l.to_vec(), Pantograph::c(k0)),
+            ObserverGains::Normalized(l) => (Vector4::from(*l), Pantograph::c(k0)),
         };
-        dyn_of(&pantograph.a(k)) - DMatrix::from_vec(4, 1, l) * dyn_of(&c)
+        pantograph.a(k) - l * c
     };
     // The Lyapunov decay LMI of the error dynamics in scaled coordinates.
+    let t4 = Vector4::new(t[0], t[1], t[2], t[3]);
+    let p_s4 = Matrix4::from_fn(|i, j| p_s[(i, j)]);
     let decay_lmi = |k: f64| -> f64 {
-        let acl_s = &tm * error_matrix(k) * &ti;
-        sym_eig_range(&(acl_s.transpose() * &p_s + &p_s * &acl_s + &p_s * (2.0 * gamma))).1
+        let e = error_matrix(k);
+        let acl_s = Matrix4::from_fn(|i, j| e[(i, j)] * t4[i] / t4[j]);
+        let m = acl_s.transpose() * p_s4 + p_s4 * acl_s + p_s4 * (2.0 * gamma);
+        (m + m.transpose()).scale(0.5).symmetric_eigenvalues().max()
     };
+    let eigenvalues_at = |k: f64| eigenvalues(&dyn_of(&error_matrix(k)));
 
     let p_scaled_eigen = sym_eig_range(&p_s);
     let mut lmi_margins = vec![LmiMargin {
@@ -145,7 +153,7 @@ pub fn synthesize(
         m.require("observer")?;
     }
 
-    let vertex_eigenvalues = [0, 1].map(|i| eigenvalues(&error_matrix(polytope.vertex(i))));
+    let vertex_eigenvalues = [0, 1].map(|i| eigenvalues_at(polytope.vertex(i)));
     for (i, eigs) in vertex_eigenvalues.iter().enumerate() {
         let hi = real_range(eigs).1;
         if hi > -gamma {
@@ -162,12 +170,13 @@ pub fn synthesize(
     let mut grid_lmi_margin = f64::NEG_INFINITY;
     let mut fastest_mode = 0.0f64;
     for k in polytope.grid(grid_points) {
-        let eigs = eigenvalues(&error_matrix(k));
-        fastest_mode = eigs
+        let eigs = error_matrix(k).complex_eigenvalues();
+        fastest_mode = eigs.iter().map(|l| l.norm()).fold(fastest_mode, f64::max);
+        let (lo, hi) = eigs
             .iter()
-            .map(|[re, im]| re.hypot(*im))
-            .fold(fastest_mode, f64::max);
-        let (lo, hi) = real_range(&eigs);
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
+                (lo.min(l.re), hi.max(l.re))
+            });
         grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
         grid_lmi_margin = grid_lmi_margin.max(decay_lmi(k));
         // Between the vertices only the normalised form is guaranteed the rate γ; the paper form

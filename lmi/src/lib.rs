@@ -45,6 +45,9 @@ pub enum LmiError {
     SolverPanic { message: String },
 }
 
+/// Gap and feasibility tolerance of the interior-point solve.
+pub const TOLERANCE: f64 = 1e-7;
+
 /// A symmetric matrix decision variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SymVar {
@@ -312,6 +315,11 @@ impl Problem {
             .verbose(false)
             // Our cones are small and dense: a chordal decomposition only costs analysis time.
             .chordal_decomposition_enable(false)
+            // 1e-7 rather than 1e-8 saves iterations; acceptance is decided by the caller's
+            // a-posteriori checks, not by the solver's tolerance.
+            .tol_gap_abs(TOLERANCE)
+            .tol_gap_rel(TOLERANCE)
+            .tol_feas(TOLERANCE)
             .build()
             .map_err(|e| LmiError::Setup {
                 message: e.to_string(),
