@@ -141,56 +141,6 @@ impl Snapshot for Controller {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn paper() -> Scenario {
-        Scenario::from_toml_str(
-            include_str!("../../scenarios/paper.toml"),
-            std::path::Path::new("paper.toml"),
-        )
-        .unwrap()
-    }
-
-    #[test]
-    fn control_law_and_trapezoidal_integrator() {
-        let gains = ControllerGains {
-            k: [1.0, 2.0, 3.0, 4.0, -0.5],
-        };
-        let mut c = Controller::new(&paper(), gains);
-        c.initialize().unwrap();
-        c.set_inputs(&ControllerInput {
-            estimate: [1.0, 1.0, 1.0, 1.0],
-            force: 60.0,
-        });
-        assert_eq!(c.outputs().actuation, -10.0);
-        assert_eq!(c.outputs().integral, 0.0);
-        c.do_step(0).unwrap();
-        c.set_inputs(&ControllerInput {
-            estimate: [1.0, 1.0, 1.0, 1.0],
-            force: 80.0,
-        });
-        // w1 = 0 + 0.001·(100 − (60 + 80)/2)
-        assert!((c.outputs().integral - 0.03).abs() < 1e-15);
-        assert!((c.outputs().actuation - (-10.0 + 0.5 * 0.03)).abs() < 1e-12);
-        let w1 = c.outputs().integral;
-        c.do_step(1).unwrap();
-        assert_eq!(c.get_state(), vec![2.0, w1, 80.0]);
-    }
-
-    #[test]
-    fn zero_command_is_positive_zero() {
-        let mut c = Controller::new(&paper(), ControllerGains { k: [1.0; 5] });
-        c.initialize().unwrap();
-        c.set_inputs(&ControllerInput {
-            estimate: [0.0; 4],
-            force: 0.0,
-        });
-        assert!(c.outputs().actuation.is_sign_positive());
-    }
-}
-
 /// The control law with the gains of a design report file, for the `controller gains` command.
 pub fn describe_design_file(path: &std::path::Path) -> Result<String, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -198,7 +148,10 @@ pub fn describe_design_file(path: &std::path::Path) -> Result<String, String> {
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let k = g.controller.k;
     Ok(format!(
-        "u = -K [zhat1, zhat2, zhat3, zhat4, w],  dw/dt = y_d - y\n  K = [{:e}, {:e}, {:e}, {:e}, {:e}]\n",
-        k[0], k[1], k[2], k[3], k[4]
-    ))
+    "u = -K [zhat1, zhat2, zhat3, zhat4, w],  dw/dt = y_d - y\n  K = [{:e}, {:e}, {:e}, {:e}, {:e}]\n",
+    k[0], k[1], k[2], k[3], k[4]
+))
 }
+
+#[cfg(test)]
+mod tests;

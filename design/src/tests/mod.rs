@@ -9,7 +9,7 @@ use crate::{design, DesignError, DesignReport};
 
 fn paper() -> Scenario {
     Scenario::from_toml_str(
-        include_str!("../../scenarios/paper.toml"),
+        include_str!("../../../scenarios/paper.toml"),
         std::path::Path::new("paper.toml"),
     )
     .unwrap()

@@ -11,7 +11,7 @@ use crate::summary::SummaryBuilder;
 
 fn paper() -> Scenario {
     Scenario::from_toml_str(
-        include_str!("../../scenarios/paper.toml"),
+        include_str!("../../../scenarios/paper.toml"),
         Path::new("paper.toml"),
     )
     .unwrap()
@@ -43,10 +43,10 @@ fn run_emits_n_plus_one_samples_on_the_integer_time_grid() {
 #[test]
 fn integral_action_holds_the_mean_force_on_target() {
     for (file, text) in [
-        ("paper.toml", include_str!("../../scenarios/paper.toml")),
+        ("paper.toml", include_str!("../../../scenarios/paper.toml")),
         (
             "paper-200kmh.toml",
-            include_str!("../../scenarios/paper-200kmh.toml"),
+            include_str!("../../../scenarios/paper-200kmh.toml"),
         ),
     ] {
         let s = Scenario::from_toml_str(text, Path::new(file)).unwrap();
