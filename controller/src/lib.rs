@@ -11,6 +11,8 @@ use protocol::lifecycle::LifecycleState;
 use protocol::signals::{ControllerInput, ControllerOutput};
 use protocol::{CoSimulation, ControllerGains, Scenario, Snapshot, StepError};
 
+pub mod wire;
+
 const NAME: &str = "controller";
 
 pub struct Controller {

@@ -1,4 +1,4 @@
-//! `controller`: the controller participant of the PAC co-simulation.
+//! `controller`: the controller participant. Without a subcommand it joins a run over Zenoh.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,9 +11,12 @@ use clap::{Parser, Subcommand};
     version,
     about = "The controller participant of the PAC co-simulation"
 )]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
+    #[command(flatten)]
+    zenoh: runtime::ZenohArgs,
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
@@ -23,15 +26,25 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let Command::Gains { design } = Cli::parse().command;
-    match controller::describe_design_file(&design) {
-        Ok(text) => {
-            print!("{text}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        }
+    runtime::configure_process();
+    let cli = Cli::parse();
+    match cli.command {
+        None => match controller::wire::run(&cli.zenoh) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("controller: {e}");
+                ExitCode::from(runtime::exit_code(&e))
+            }
+        },
+        Some(Command::Gains { design }) => match controller::describe_design_file(&design) {
+            Ok(text) => {
+                print!("{text}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
     }
 }

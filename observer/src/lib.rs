@@ -21,6 +21,8 @@ use protocol::lifecycle::LifecycleState;
 use protocol::signals::ObserverInput;
 use protocol::{CoSimulation, ObserverGains, Scenario, Snapshot, StepError};
 
+pub mod wire;
+
 const NAME: &str = "observer";
 
 pub struct Observer {

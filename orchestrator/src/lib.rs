@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod csv;
+pub mod distributed;
 pub mod engine;
 pub mod plot;
 pub mod reference;
@@ -46,6 +47,14 @@ pub enum OrchestratorError {
     },
     #[error("{}: cannot draw the figure: {message}", path.display())]
     Plot { path: PathBuf, message: String },
+    #[error("cannot start {}: {source}", program.display())]
+    Spawn {
+        program: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("distributed run failed: {0}")]
+    Runtime(runtime::RuntimeError),
 }
 
 impl OrchestratorError {
@@ -54,6 +63,7 @@ impl OrchestratorError {
     pub fn exit_code(&self) -> u8 {
         match self {
             OrchestratorError::Step(_) => 1,
+            OrchestratorError::Runtime(e) => runtime::exit_code(e),
             _ => 2,
         }
     }

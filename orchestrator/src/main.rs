@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use orchestrator::{bench, csv::RunTable, plot, OrchestratorError};
+use orchestrator::{bench, csv::RunTable, distributed, plot, OrchestratorError};
 
 #[derive(Parser)]
 #[command(
@@ -19,12 +19,19 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Design, then run a scenario and print the contact-force summary.
+    /// Design, then run a scenario and print the contact-force summary. By default plant,
+    /// observer and controller run as separate processes on loopback over Zenoh.
     Run {
         scenario: PathBuf,
         /// Run plant, observer and controller in this process (the reference semantics).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "remote")]
         in_process: bool,
+        /// Attach to participants already running elsewhere (started with the same --run id)
+        /// instead of starting them; use --listen/--connect to meet them.
+        #[arg(long)]
+        remote: bool,
+        #[command(flatten)]
+        zenoh: runtime::ZenohArgs,
         /// Write one CSV row per communication step.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
@@ -72,6 +79,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    runtime::configure_process();
     let cli = Cli::parse();
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
@@ -94,16 +102,36 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
     match command {
         Command::Run {
             scenario,
-            in_process: _,
+            in_process,
+            remote,
+            zenoh,
             csv,
             plot: plot_dir,
             quiet,
         } => {
             let prepared = orchestrator::prepare(&scenario)?;
-            let summary = orchestrator::run_in_process(&prepared, csv.as_deref(), |_| {})?;
+            let (summary, mode) = if in_process {
+                let summary = orchestrator::run_in_process(&prepared, csv.as_deref(), |_| {})?;
+                (summary, "in-process".to_string())
+            } else {
+                let participants = if remote {
+                    distributed::Participants::Remote(zenoh)
+                } else {
+                    distributed::Participants::Local {
+                        bin_dir: distributed::default_bin_dir(),
+                    }
+                };
+                let run = distributed::run(&prepared, &participants, csv.as_deref(), |_| {})?;
+                let hosts: Vec<String> = run
+                    .hosts
+                    .iter()
+                    .map(|(role, host)| format!("{} on {host}", role.name()))
+                    .collect();
+                (run.summary, format!("distributed ({})", hosts.join(", ")))
+            };
             if !quiet {
                 println!(
-                    "{}: {} steps of {} s, in-process, design solved in {:.2} ms",
+                    "{}: {} steps of {} s, {mode}, design solved in {:.2} ms",
                     scenario.display(),
                     prepared.scenario.steps(),
                     prepared.scenario.simulation.step,

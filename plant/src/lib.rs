@@ -8,6 +8,7 @@ pub mod integrator;
 pub mod model;
 pub mod participant;
 pub mod tools;
+pub mod wire;
 
 pub use model::{Pantograph, Polytope};
 pub use participant::Plant;

@@ -1,4 +1,4 @@
-//! `plant`: the pantograph-catenary plant.
+//! `plant`: the pantograph-catenary plant. Without a subcommand it joins a run as a participant.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,9 +12,12 @@ use plant::tools;
     version,
     about = "Pantograph-catenary plant of the PAC co-simulation"
 )]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
+    #[command(flatten)]
+    zenoh: runtime::ZenohArgs,
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
@@ -33,7 +36,18 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse().command) {
+    runtime::configure_process();
+    let cli = Cli::parse();
+    let Some(command) = cli.command else {
+        return match plant::wire::run(&cli.zenoh) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("plant: {e}");
+                ExitCode::from(runtime::exit_code(&e))
+            }
+        };
+    };
+    match tool(command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -42,7 +56,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(command: Command) -> anyhow::Result<()> {
+fn tool(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Model { scenario } => {
             let s = protocol::Scenario::load(&scenario)?;

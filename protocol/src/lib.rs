@@ -9,6 +9,7 @@ pub mod gains;
 pub mod lifecycle;
 pub mod scenario;
 pub mod signals;
+pub mod wire;
 
 use std::path::PathBuf;
 

@@ -1,0 +1,72 @@
+//! The controller as a Zenoh participant. Per step k: wait for ẑ_k and y_k, publish u_k, commit.
+
+use protocol::signals::ControllerInput;
+use protocol::wire::{self, keys, pb, Role};
+use protocol::CoSimulation;
+use runtime::{expect_step, Link, RuntimeError, ZenohArgs};
+
+use crate::Controller;
+
+/// Joins a run as the controller and steps it to the end.
+pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
+    let mut link = Link::open(args, Role::Controller)?;
+    link.announce()?;
+    let inst = link.instantiation()?;
+    let scenario = &inst.scenario;
+    let mut controller = Controller::new(scenario, inst.controller);
+    controller.initialize()?;
+    let run = link.run_id().to_string();
+    let observer_key = keys::output(&run, Role::Observer);
+    let plant_key = keys::output(&run, Role::Plant);
+    let output = keys::output(&run, Role::Controller);
+    link.subscribe(&observer_key)?;
+    link.subscribe(&plant_key)?;
+    link.declare_publisher(&output)?;
+    link.ready(&[Role::Plant, Role::Observer, Role::Orchestrator])?;
+    link.wait_start()?;
+    let (n, h) = (scenario.steps(), scenario.simulation.step);
+    for k in 0..=n {
+        let bytes = link.next(&observer_key, "the observer's zhat_k")?;
+        let e: pb::ObserverOutput = expect_step(
+            &bytes,
+            Role::Observer,
+            &observer_key,
+            k,
+            |m: &pb::ObserverOutput| m.step,
+        )?;
+        let bytes = link.next(&plant_key, "the plant's y_k")?;
+        let p: pb::PlantOutput =
+            expect_step(&bytes, Role::Plant, &plant_key, k, |m: &pb::PlantOutput| {
+                m.step
+            })?;
+        let estimate: [f64; 4] = e.estimate.as_slice().try_into().map_err(|_| {
+            RuntimeError::Wire(protocol::wire::WireError::Invalid {
+                message: "ObserverOutput",
+                reason: format!("{} estimate values, expected 4", e.estimate.len()),
+            })
+        })?;
+        controller.set_inputs(&ControllerInput {
+            estimate,
+            force: p.force,
+        });
+        let o = controller.outputs();
+        let message = pb::ControllerOutput {
+            step: k,
+            t: k as f64 * h,
+            actuation: o.actuation,
+            integral: o.integral,
+        };
+        link.put(&output, wire::encode(&message))?;
+        if k == n {
+            break;
+        }
+        if let Err(e) = controller.do_step(k) {
+            link.report_failure(k, &e.to_string());
+            return Err(e.into());
+        }
+    }
+    link.wait_terminate()?;
+    controller.terminate()?;
+    link.close();
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! The observer as a Zenoh participant. Per step k: wait for the plant's y_k (and, from k = 1,
+//! the controller's u_k−1), publish ẑ_k, commit.
+
+use plant::Polytope;
+use protocol::signals::ObserverInput;
+use protocol::wire::{self, keys, pb, Role};
+use protocol::CoSimulation;
+use runtime::{expect_step, Link, RuntimeError, ZenohArgs};
+
+use crate::Observer;
+
+/// Joins a run as the observer and steps it to the end.
+pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
+    let mut link = Link::open(args, Role::Observer)?;
+    link.announce()?;
+    let inst = link.instantiation()?;
+    let scenario = &inst.scenario;
+    let polytope = Polytope::new(inst.k_min, inst.k_max);
+    let mut observer = Observer::new(scenario, polytope, inst.observer, inst.observer_substeps);
+    observer.initialize()?;
+    let run = link.run_id().to_string();
+    let plant_key = keys::output(&run, Role::Plant);
+    let controller_key = keys::output(&run, Role::Controller);
+    let output = keys::output(&run, Role::Observer);
+    link.subscribe(&plant_key)?;
+    link.subscribe(&controller_key)?;
+    link.declare_publisher(&output)?;
+    link.ready(&[Role::Controller, Role::Orchestrator])?;
+    link.wait_start()?;
+    let (n, h) = (scenario.steps(), scenario.simulation.step);
+    for k in 0..=n {
+        let bytes = link.next(&plant_key, "the plant's y_k")?;
+        let p: pb::PlantOutput =
+            expect_step(&bytes, Role::Plant, &plant_key, k, |m: &pb::PlantOutput| {
+                m.step
+            })?;
+        let previous_actuation = if k == 0 {
+            0.0
+        } else {
+            let bytes = link.next(&controller_key, "the controller's u_k-1")?;
+            let c: pb::ControllerOutput = expect_step(
+                &bytes,
+                Role::Controller,
+                &controller_key,
+                k - 1,
+                |m: &pb::ControllerOutput| m.step,
+            )?;
+            c.actuation
+        };
+        observer.set_inputs(&ObserverInput {
+            force: p.force,
+            stiffness: p.stiffness,
+            previous_actuation,
+        });
+        let message = pb::ObserverOutput {
+            step: k,
+            t: k as f64 * h,
+            estimate: observer.outputs().to_vec(),
+        };
+        link.put(&output, wire::encode(&message))?;
+        if k == n {
+            break;
+        }
+        if let Err(e) = observer.do_step(k) {
+            link.report_failure(k, &e.to_string());
+            return Err(e.into());
+        }
+    }
+    link.wait_terminate()?;
+    observer.terminate()?;
+    link.close();
+    Ok(())
+}

@@ -1,0 +1,104 @@
+use super::*;
+
+fn paper() -> Scenario {
+    Scenario::from_toml_str(
+        include_str!("../../../scenarios/paper.toml"),
+        std::path::Path::new("paper.toml"),
+    )
+    .unwrap()
+}
+
+fn instantiation() -> Instantiation {
+    Instantiation {
+        run_id: "r1".into(),
+        scenario: paper(),
+        k_min: 1800.0,
+        k_max: 5400.0,
+        controller: ControllerGains {
+            k: [1.0, 2.0, 3.0, 4.0, -5.0],
+        },
+        observer: ObserverGains::Paper([[0.1, 0.2, 0.3, 0.4], [0.5, 0.6, 0.7, 0.8]]),
+        observer_substeps: 3,
+    }
+}
+
+#[test]
+fn instantiation_round_trips_through_the_wire() {
+    let i = instantiation();
+    let bytes = encode(&i.to_message());
+    let back = Instantiation::from_message(&decode::<pb::Instantiate>(&bytes).unwrap()).unwrap();
+    assert_eq!(back, i);
+}
+
+#[test]
+fn doubles_cross_the_wire_bit_for_bit() {
+    let values = [0.1 + 0.2, f64::MIN_POSITIVE, -0.0, 1e300, 5399.94160028975];
+    let m = pb::PlantOutput {
+        step: 7,
+        t: 0.007,
+        position: values[0],
+        stiffness: values[4],
+        force: values[3],
+        state: values.to_vec(),
+    };
+    let back: pb::PlantOutput = decode(&encode(&m)).unwrap();
+    assert_eq!(
+        back.state.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        values.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn bad_instantiations_are_refused_with_a_reason() {
+    let mut m = instantiation().to_message();
+    m.controller_gain.pop();
+    let e = Instantiation::from_message(&m).unwrap_err().to_string();
+    assert!(e.contains("controller gains"), "{e}");
+    let mut m = instantiation().to_message();
+    m.observer_form = "normalized".into();
+    let e = Instantiation::from_message(&m).unwrap_err().to_string();
+    assert!(e.contains("observer form"), "{e}");
+    let mut m = instantiation().to_message();
+    m.scenario_toml = "nonsense".into();
+    assert!(Instantiation::from_message(&m).is_err());
+    assert!(decode::<pb::Instantiate>(&[0xff, 0xff, 0xff]).is_err());
+}
+
+#[test]
+fn keys_are_scoped_by_run_and_name_the_role() {
+    assert_eq!(keys::output("r1", Role::Plant), "pac/r1/plant/out");
+    assert_eq!(
+        keys::alive("r1", Role::Controller),
+        "pac/r1/alive/controller"
+    );
+    assert_eq!(keys::role_in("pac/r1/alive/observer"), Some(Role::Observer));
+    assert_eq!(
+        keys::role_in("pac/r1/controller/ready"),
+        Some(Role::Controller)
+    );
+}
+
+#[test]
+fn the_descriptor_set_describes_the_messages() {
+    let fds: prost_types_stub::FileDescriptorSet = decode(DESCRIPTOR_SET).unwrap();
+    assert!(fds
+        .file
+        .iter()
+        .any(|f| f.package.as_deref() == Some("pac.v1")));
+}
+
+/// Minimal decoding of descriptor.proto's FileDescriptorSet (just the fields the test reads).
+mod prost_types_stub {
+    #[derive(Clone, PartialEq, prost::Message)]
+    pub struct FileDescriptorSet {
+        #[prost(message, repeated, tag = "1")]
+        pub file: Vec<FileDescriptorProto>,
+    }
+    #[derive(Clone, PartialEq, prost::Message)]
+    pub struct FileDescriptorProto {
+        #[prost(string, optional, tag = "1")]
+        pub name: Option<String>,
+        #[prost(string, optional, tag = "2")]
+        pub package: Option<String>,
+    }
+}

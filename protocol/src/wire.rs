@@ -1,0 +1,230 @@
+//! The wire format: protobuf messages (`proto/pac/v1/pac.proto`), key expressions scoped by a run
+//! id, the protocol version, and the one encode/decode entry point.
+//!
+//! The bytes that cross Zenoh are exactly what a recording stores; [`DESCRIPTOR_SET`] is the
+//! schema a recording carries for them.
+
+use prost::Message;
+
+use crate::gains::{ControllerGains, ObserverGains};
+use crate::scenario::{ObserverForm, Scenario};
+
+/// Generated protobuf types of package `pac.v1`.
+pub mod pb {
+    include!(concat!(env!("OUT_DIR"), "/pac.v1.rs"));
+}
+
+pub use pb::Role;
+
+/// Version of the wire protocol; a peer of another version is refused by name.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// The encoded `google.protobuf.FileDescriptorSet` of `pac/v1/pac.proto`.
+pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/pac_descriptor.bin"));
+
+/// Errors of decoding wire data.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    #[error("cannot decode {message} from {len} bytes: {reason}")]
+    Decode {
+        message: &'static str,
+        len: usize,
+        reason: String,
+    },
+    #[error("{message}: {reason}")]
+    Invalid {
+        message: &'static str,
+        reason: String,
+    },
+}
+
+/// Encodes any wire message.
+pub fn encode<M: Message>(message: &M) -> Vec<u8> {
+    message.encode_to_vec()
+}
+
+/// Decodes a wire message of type `M`.
+pub fn decode<M: Message + Default>(bytes: &[u8]) -> Result<M, WireError> {
+    M::decode(bytes).map_err(|e| WireError::Decode {
+        message: std::any::type_name::<M>()
+            .rsplit("::")
+            .next()
+            .unwrap_or("message"),
+        len: bytes.len(),
+        reason: e.to_string(),
+    })
+}
+
+impl Role {
+    /// Lower-case name used in key expressions and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Observer => "observer",
+            Role::Controller => "controller",
+            Role::Orchestrator => "orchestrator",
+            Role::Unspecified => "unspecified",
+        }
+    }
+
+    /// The three stepped participants.
+    pub const PARTICIPANTS: [Role; 3] = [Role::Plant, Role::Observer, Role::Controller];
+}
+
+/// Key expressions of a run: everything lives under `pac/<run>/`.
+pub mod keys {
+    use super::Role;
+
+    /// Liveliness token of a participant that is up (before instantiation).
+    pub fn alive(run: &str, role: Role) -> String {
+        format!("pac/{run}/alive/{}", role.name())
+    }
+
+    /// All liveliness tokens of a run.
+    pub fn alive_any(run: &str) -> String {
+        format!("pac/{run}/alive/*")
+    }
+
+    /// Liveliness token of a participant whose step subscriptions are declared.
+    pub fn subscribed(run: &str, role: Role) -> String {
+        format!("pac/{run}/subscribed/{}", role.name())
+    }
+
+    pub fn subscribed_any(run: &str) -> String {
+        format!("pac/{run}/subscribed/*")
+    }
+
+    pub fn instantiate(run: &str, role: Role) -> String {
+        format!("pac/{run}/{}/instantiate", role.name())
+    }
+
+    pub fn ready(run: &str, role: Role) -> String {
+        format!("pac/{run}/{}/ready", role.name())
+    }
+
+    pub fn ready_any(run: &str) -> String {
+        format!("pac/{run}/*/ready")
+    }
+
+    pub fn control(run: &str) -> String {
+        format!("pac/{run}/control")
+    }
+
+    pub fn failure(run: &str, role: Role) -> String {
+        format!("pac/{run}/{}/failure", role.name())
+    }
+
+    pub fn failure_any(run: &str) -> String {
+        format!("pac/{run}/*/failure")
+    }
+
+    /// Per-step outputs of a participant.
+    pub fn output(run: &str, role: Role) -> String {
+        format!("pac/{run}/{}/out", role.name())
+    }
+
+    /// The role named in a key `pac/<run>/<role>/...` or `pac/<run>/<kind>/<role>`.
+    pub fn role_in(key: &str) -> Option<Role> {
+        key.split('/').find_map(|part| match part {
+            "plant" => Some(Role::Plant),
+            "observer" => Some(Role::Observer),
+            "controller" => Some(Role::Controller),
+            "orchestrator" => Some(Role::Orchestrator),
+            _ => None,
+        })
+    }
+}
+
+/// What a participant receives before it can run: the scenario and the design.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instantiation {
+    pub run_id: String,
+    pub scenario: Scenario,
+    pub k_min: f64,
+    pub k_max: f64,
+    pub controller: ControllerGains,
+    pub observer: ObserverGains,
+    pub observer_substeps: u32,
+}
+
+impl Instantiation {
+    pub fn to_message(&self) -> pb::Instantiate {
+        let (form, gain) = match &self.observer {
+            ObserverGains::Paper([l1, l2]) => ("paper", l1.iter().chain(l2).copied().collect()),
+            ObserverGains::Normalized(l) => ("normalized", l.to_vec()),
+        };
+        pb::Instantiate {
+            protocol_version: PROTOCOL_VERSION,
+            run_id: self.run_id.clone(),
+            scenario_toml: self.scenario.to_toml_string(),
+            k_min: self.k_min,
+            k_max: self.k_max,
+            controller_gain: self.controller.k.to_vec(),
+            observer_form: form.to_string(),
+            observer_gain: gain,
+            observer_substeps: self.observer_substeps,
+        }
+    }
+
+    /// Checks and converts a received instantiation (the version is checked by the caller, so
+    /// that it can answer with its own version).
+    pub fn from_message(m: &pb::Instantiate) -> Result<Instantiation, WireError> {
+        let invalid = |reason: String| WireError::Invalid {
+            message: "Instantiate",
+            reason,
+        };
+        let scenario = Scenario::from_toml_str(&m.scenario_toml, std::path::Path::new("<wire>"))
+            .map_err(|e| invalid(format!("scenario: {e}")))?;
+        let controller: [f64; 5] = m.controller_gain.as_slice().try_into().map_err(|_| {
+            invalid(format!(
+                "{} controller gains, expected 5",
+                m.controller_gain.len()
+            ))
+        })?;
+        let g = &m.observer_gain;
+        let observer = match (m.observer_form.as_str(), g.len()) {
+            ("paper", 8) => {
+                ObserverGains::Paper([[g[0], g[1], g[2], g[3]], [g[4], g[5], g[6], g[7]]])
+            }
+            ("normalized", 4) => ObserverGains::Normalized([g[0], g[1], g[2], g[3]]),
+            (form, n) => {
+                return Err(invalid(format!(
+                    "observer form `{form}` with {n} gains (paper: 8, normalized: 4)"
+                )))
+            }
+        };
+        if observer.form() != scenario.observer.form {
+            return Err(invalid(format!(
+                "observer gains of form `{}` for a scenario of form `{}`",
+                observer.form().as_str(),
+                scenario.observer.form.as_str()
+            )));
+        }
+        let all_finite = controller.iter().chain(g.iter()).all(|x| x.is_finite())
+            && m.k_min.is_finite()
+            && m.k_max.is_finite();
+        if !all_finite || m.k_min <= 0.0 || m.k_max < m.k_min {
+            return Err(invalid(format!(
+                "gains and bounds must be finite with 0 < k_min <= k_max (got {}, {})",
+                m.k_min, m.k_max
+            )));
+        }
+        Ok(Instantiation {
+            run_id: m.run_id.clone(),
+            scenario,
+            k_min: m.k_min,
+            k_max: m.k_max,
+            controller: ControllerGains { k: controller },
+            observer,
+            observer_substeps: m.observer_substeps.max(1),
+        })
+    }
+
+    pub fn observer_form(&self) -> ObserverForm {
+        self.observer.form()
+    }
+}
+
+#[cfg(test)]
+#[path = "tests/wire.rs"]
+mod tests;

@@ -1,0 +1,633 @@
+//! Participant runtime over Zenoh, shared by the plant, observer, controller and orchestrator.
+//!
+//! A [`Link`] is one Zenoh session bound to a run id and a role. Everything it receives (step
+//! outputs, control, instantiation, liveliness) lands in one channel that the owner drains with
+//! blocking receives, so a participant's step loop is a straight sequence of "wait for the input
+//! of step k, compute, publish". The step itself travels in the data: the orchestrator is not on
+//! the critical path of a step.
+//!
+//! Handshake: a participant declares `pac/<run>/alive/<role>`; the orchestrator sees all three,
+//! sends each its `Instantiate`; the participant checks the protocol version, builds its unit,
+//! declares its step subscriptions and the token `pac/<run>/subscribed/<role>`, waits until every
+//! consumer of its outputs has declared theirs (so no step message can be lost to a subscription
+//! still in flight), then answers `Ready`. `Control::START` begins the run.
+
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use protocol::wire::{self, keys, pb, Instantiation, Role, PROTOCOL_VERSION};
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+use zenoh::{Config, Session, Wait};
+
+/// Errors of the participant runtime.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    #[error("{}: invalid Zenoh configuration: {message}", path.display())]
+    Config { path: PathBuf, message: String },
+    #[error("timed out after {seconds} s waiting for {what}")]
+    Timeout { what: String, seconds: f64 },
+    #[error("{role} speaks protocol version {theirs}, this {us} speaks {ours}: refused")]
+    Version {
+        role: &'static str,
+        us: &'static str,
+        theirs: u32,
+        ours: u32,
+    },
+    #[error("{role} refused to run: {reason}")]
+    Refused { role: &'static str, reason: String },
+    #[error("run terminated by the orchestrator: {reason}")]
+    Terminated { reason: String },
+    #[error("{role} failed at step {step}: {message}")]
+    Failure {
+        role: &'static str,
+        step: u64,
+        message: String,
+    },
+    #[error("{role} left the run")]
+    Lost { role: &'static str },
+    #[error("wire: {0}")]
+    Wire(#[from] wire::WireError),
+    #[error(transparent)]
+    Step(#[from] protocol::StepError),
+    #[error("{role} sent step {got} on {key}, expected step {expected}")]
+    OutOfOrder {
+        role: &'static str,
+        key: String,
+        expected: u64,
+        got: u64,
+    },
+}
+
+fn zerr(e: impl std::fmt::Display) -> RuntimeError {
+    RuntimeError::Zenoh(e.to_string())
+}
+
+/// Connection options every participant binary (and the orchestrator) accepts.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ZenohArgs {
+    /// Run id: all keys are scoped under pac/<run>/.
+    #[arg(long, default_value = "default")]
+    pub run: String,
+    /// Endpoint to connect to (repeatable), e.g. tcp/orchestrator-host:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// A Zenoh configuration file (JSON5); --connect and --listen are added to it.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// How long to wait for a peer or a message before giving up, s.
+    #[arg(long, default_value_t = 30.0)]
+    pub timeout: f64,
+}
+
+impl ZenohArgs {
+    /// The Zenoh configuration: peer mode, the low-latency unicast transport (on these 2-core
+    /// machines it beats the default queued transport), explicit endpoints; multicast scouting
+    /// only when no endpoint is given.
+    pub fn config(&self) -> Result<Config, RuntimeError> {
+        let mut config = match &self.zenoh_config {
+            Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
+                path: path.clone(),
+                message: e.to_string(),
+            })?,
+            None => {
+                let mut c = Config::default();
+                set(&mut c, "mode", "\"peer\"")?;
+                set(&mut c, "transport/unicast/lowlatency", "true")?;
+                set(&mut c, "transport/unicast/qos/enabled", "false")?;
+                c
+            }
+        };
+        if !self.connect.is_empty() {
+            set(&mut config, "connect/endpoints", &json_list(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        }
+        if self.zenoh_config.is_none() && !(self.connect.is_empty() && self.listen.is_empty()) {
+            set(&mut config, "scouting/multicast/enabled", "false")?;
+        }
+        Ok(config)
+    }
+
+    pub fn timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.timeout.clamp(0.001, 1e6))
+    }
+}
+
+fn set(c: &mut Config, key: &str, value: &str) -> Result<(), RuntimeError> {
+    c.insert_json5(key, value)
+        .map_err(|e| RuntimeError::Zenoh(format!("config {key} = {value}: {e}")))
+}
+
+fn json_list(items: &[String]) -> String {
+    let quoted: Vec<String> = items.iter().map(|s| format!("{s:?}")).collect();
+    format!("[{}]", quoted.join(","))
+}
+
+/// What the session's callbacks hand to the owner.
+enum Incoming {
+    Data { key: String, payload: Vec<u8> },
+    Liveliness { key: String, alive: bool },
+}
+
+/// A Zenoh session bound to a run and a role.
+pub struct Link {
+    session: Session,
+    run: String,
+    role: Role,
+    timeout: Duration,
+    tx: mpsc::Sender<Incoming>,
+    rx: mpsc::Receiver<Incoming>,
+    pending: HashMap<String, VecDeque<Vec<u8>>>,
+    live: HashSet<String>,
+    guarded: HashSet<String>,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    liveliness_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    tokens: Vec<zenoh::liveliness::LivelinessToken>,
+    publishers: HashMap<String, zenoh::pubsub::Publisher<'static>>,
+}
+
+impl Link {
+    /// Opens the session and subscribes to the run's control and failure keys.
+    pub fn open(args: &ZenohArgs, role: Role) -> Result<Link, RuntimeError> {
+        let session = zenoh::open(args.config()?).wait().map_err(zerr)?;
+        let (tx, rx) = mpsc::channel();
+        let mut link = Link {
+            session,
+            run: args.run.clone(),
+            role,
+            timeout: args.timeout(),
+            tx,
+            rx,
+            pending: HashMap::new(),
+            live: HashSet::new(),
+            guarded: HashSet::new(),
+            subscribers: Vec::new(),
+            liveliness_subscribers: Vec::new(),
+            tokens: Vec::new(),
+            publishers: HashMap::new(),
+        };
+        let run = link.run.clone();
+        link.subscribe(&keys::control(&run))?;
+        link.subscribe(&keys::failure_any(&run))?;
+        Ok(link)
+    }
+
+    pub fn run_id(&self) -> &str {
+        &self.run
+    }
+
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// Subscribes to a key expression; its samples land in the link's inbox.
+    pub fn subscribe(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let tx = self.tx.clone();
+        let sub = self
+            .session
+            .declare_subscriber(key.to_string())
+            .callback(move |sample| {
+                let _ = tx.send(Incoming::Data {
+                    key: sample.key_expr().as_str().to_string(),
+                    payload: sample.payload().to_bytes().into_owned(),
+                });
+            })
+            .wait()
+            .map_err(zerr)?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Follows the liveliness tokens under a key expression (including those already present).
+    pub fn watch_liveliness(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let tx = self.tx.clone();
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(key.to_string())
+            .history(true)
+            .callback(move |sample| {
+                let _ = tx.send(Incoming::Liveliness {
+                    key: sample.key_expr().as_str().to_string(),
+                    alive: sample.kind() == SampleKind::Put,
+                });
+            })
+            .wait()
+            .map_err(zerr)?;
+        self.liveliness_subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Declares a liveliness token held as long as the link lives.
+    pub fn declare_token(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.to_string())
+            .wait()
+            .map_err(zerr)?;
+        self.tokens.push(token);
+        Ok(())
+    }
+
+    /// Publishes bytes on a key (reliable, blocking on congestion, express: no batching delay).
+    pub fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<(), RuntimeError> {
+        if !self.publishers.contains_key(key) {
+            let publisher = self
+                .session
+                .declare_publisher(key.to_string())
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .wait()
+                .map_err(zerr)?;
+            self.publishers.insert(key.to_string(), publisher);
+        }
+        match self.publishers.get(key) {
+            Some(p) => p.put(payload).wait().map_err(zerr),
+            None => Err(RuntimeError::Zenoh(format!("no publisher for {key}"))),
+        }
+    }
+
+    /// Declares the publisher of a key ahead of its first use.
+    pub fn declare_publisher(&mut self, key: &str) -> Result<(), RuntimeError> {
+        if !self.publishers.contains_key(key) {
+            let publisher = self
+                .session
+                .declare_publisher(key.to_string())
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .wait()
+                .map_err(zerr)?;
+            self.publishers.insert(key.to_string(), publisher);
+        }
+        Ok(())
+    }
+
+    /// Moves one incoming item into the buffers; control and failures become errors.
+    fn absorb(&mut self, item: Incoming) -> Result<(), RuntimeError> {
+        match item {
+            Incoming::Liveliness { key, alive } => {
+                if alive {
+                    self.live.insert(key);
+                } else {
+                    self.live.remove(&key);
+                    if self.guarded.contains(&key) {
+                        return Err(RuntimeError::Lost {
+                            role: keys::role_in(&key).map_or("a participant", Role::name),
+                        });
+                    }
+                }
+            }
+            Incoming::Data { key, payload } => {
+                if key == keys::control(&self.run) {
+                    let c: pb::Control = wire::decode(&payload)?;
+                    if c.command() == pb::control::Command::Terminate {
+                        return Err(RuntimeError::Terminated { reason: c.reason });
+                    }
+                }
+                if key.ends_with("/failure") {
+                    let f: pb::Failure = wire::decode(&payload)?;
+                    return Err(RuntimeError::Failure {
+                        role: f.role().name(),
+                        step: f.step,
+                        message: f.message,
+                    });
+                }
+                self.pending.entry(key).or_default().push_back(payload);
+            }
+        }
+        Ok(())
+    }
+
+    /// Blocks until `ready(self)` holds, absorbing incoming items; `what` names the wait.
+    fn wait_until(
+        &mut self,
+        what: &str,
+        timeout: Duration,
+        mut ready: impl FnMut(&mut Link) -> Result<bool, RuntimeError>,
+    ) -> Result<(), RuntimeError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if ready(self)? {
+                return Ok(());
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(RuntimeError::Timeout {
+                    what: what.to_string(),
+                    seconds: timeout.as_secs_f64(),
+                });
+            }
+            match self.rx.recv_timeout(deadline - now) {
+                Ok(item) => self.absorb(item)?,
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(RuntimeError::Zenoh("session closed".into()))
+                }
+            }
+        }
+    }
+
+    /// Takes the next message buffered on `key`, waiting for it.
+    pub fn next(&mut self, key: &str, what: &str) -> Result<Vec<u8>, RuntimeError> {
+        let timeout = self.timeout;
+        let mut out = None;
+        self.wait_until(what, timeout, |link| {
+            out = link.pending.get_mut(key).and_then(VecDeque::pop_front);
+            Ok(out.is_some())
+        })?;
+        out.ok_or_else(|| RuntimeError::Zenoh(format!("no message on {key}")))
+    }
+
+    /// Takes the next message on `key` if one has already arrived (absorbing what is queued).
+    pub fn try_next(&mut self, key: &str) -> Result<Option<Vec<u8>>, RuntimeError> {
+        while let Ok(item) = self.rx.try_recv() {
+            self.absorb(item)?;
+        }
+        Ok(self.pending.get_mut(key).and_then(VecDeque::pop_front))
+    }
+
+    /// Waits for the next message on `key` for up to `timeout`; None on timeout.
+    pub fn next_within(
+        &mut self,
+        key: &str,
+        timeout: Duration,
+    ) -> Result<Option<Vec<u8>>, RuntimeError> {
+        let mut out = None;
+        match self.wait_until(key, timeout, |link| {
+            out = link.pending.get_mut(key).and_then(VecDeque::pop_front);
+            Ok(out.is_some())
+        }) {
+            Ok(()) => Ok(out),
+            Err(RuntimeError::Timeout { .. }) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Waits until liveliness tokens `keys` are all present.
+    pub fn wait_tokens(
+        &mut self,
+        tokens: &[String],
+        what: &str,
+        timeout: Duration,
+    ) -> Result<(), RuntimeError> {
+        let result = self.wait_until(what, timeout, |link| {
+            Ok(tokens.iter().all(|k| link.live.contains(k)))
+        });
+        if let Err(RuntimeError::Timeout { seconds, .. }) = result {
+            let missing: Vec<String> = tokens
+                .iter()
+                .filter(|k| !self.live.contains(*k))
+                .map(|k| keys::role_in(k).map_or(k.clone(), |r| r.name().to_string()))
+                .collect();
+            return Err(RuntimeError::Timeout {
+                what: format!("{what}; missing: {}", missing.join(", ")),
+                seconds,
+            });
+        }
+        result
+    }
+
+    /// From now on, the disappearance of any of these tokens aborts the current wait.
+    pub fn guard(&mut self, keys: &[String]) {
+        self.guarded.extend(keys.iter().cloned());
+    }
+
+    /// A handle that other threads use to report a local failure into this link's waits
+    /// (e.g. a child process that exited).
+    pub fn failure_reporter(&self, role: Role) -> FailureReporter {
+        FailureReporter {
+            tx: self.tx.clone(),
+            key: keys::failure(&self.run, role),
+            role,
+        }
+    }
+
+    /// Whether a liveliness token is currently present.
+    pub fn is_live(&self, key: &str) -> bool {
+        self.live.contains(key)
+    }
+
+    // ---- participant side ----
+
+    /// Announces a participant: its liveliness token and the instantiation subscription.
+    pub fn announce(&mut self) -> Result<(), RuntimeError> {
+        let run = self.run.clone();
+        self.subscribe(&keys::instantiate(&run, self.role))?;
+        self.watch_liveliness(&keys::subscribed_any(&run))?;
+        self.declare_token(&keys::alive(&run, self.role))
+    }
+
+    /// Waits for the instantiation; a wrong protocol version is answered and refused.
+    pub fn instantiation(&mut self) -> Result<Instantiation, RuntimeError> {
+        let key = keys::instantiate(&self.run, self.role);
+        let bytes = self.next(&key, "the orchestrator's instantiation")?;
+        let message: pb::Instantiate = wire::decode(&bytes)?;
+        if message.protocol_version != PROTOCOL_VERSION {
+            let error = format!(
+                "{} speaks protocol version {PROTOCOL_VERSION}, the orchestrator {}",
+                self.role.name(),
+                message.protocol_version
+            );
+            self.send_ready(&error)?;
+            return Err(RuntimeError::Version {
+                role: "orchestrator",
+                us: self.role.name(),
+                theirs: message.protocol_version,
+                ours: PROTOCOL_VERSION,
+            });
+        }
+        match Instantiation::from_message(&message) {
+            Ok(i) => Ok(i),
+            Err(e) => {
+                self.send_ready(&e.to_string())?;
+                Err(e.into())
+            }
+        }
+    }
+
+    /// Declares this role's step subscriptions as done and waits until every consumer of its
+    /// outputs has done the same, then answers Ready.
+    pub fn ready(&mut self, consumers: &[Role]) -> Result<(), RuntimeError> {
+        let run = self.run.clone();
+        self.declare_token(&keys::subscribed(&run, self.role))?;
+        let wanted: Vec<String> = consumers
+            .iter()
+            .map(|r| keys::subscribed(&run, *r))
+            .collect();
+        let timeout = self.timeout;
+        self.wait_tokens(
+            &wanted,
+            "the consumers of this participant's outputs",
+            timeout,
+        )?;
+        self.send_ready("")
+    }
+
+    fn send_ready(&mut self, error: &str) -> Result<(), RuntimeError> {
+        let ready = pb::Ready {
+            role: self.role as i32,
+            protocol_version: PROTOCOL_VERSION,
+            host: host_name(),
+            error: error.to_string(),
+        };
+        let key = keys::ready(&self.run, self.role);
+        self.put(&key, wire::encode(&ready))
+    }
+
+    /// Waits for Control::START.
+    pub fn wait_start(&mut self) -> Result<(), RuntimeError> {
+        let key = keys::control(&self.run);
+        loop {
+            let bytes = self.next(&key, "the orchestrator's start")?;
+            let c: pb::Control = wire::decode(&bytes)?;
+            if c.command() == pb::control::Command::Start {
+                return Ok(());
+            }
+        }
+    }
+
+    /// Waits for Control::TERMINATE (the normal end of a run).
+    pub fn wait_terminate(&mut self) -> Result<(), RuntimeError> {
+        let key = keys::control(&self.run);
+        loop {
+            match self.next(&key, "the orchestrator's terminate") {
+                Err(RuntimeError::Terminated { .. }) => return Ok(()),
+                Err(e) => return Err(e),
+                Ok(_) => {}
+            }
+        }
+    }
+
+    /// Tells everybody this participant failed at a step.
+    pub fn report_failure(&mut self, step: u64, message: &str) {
+        let f = pb::Failure {
+            role: self.role as i32,
+            step,
+            message: message.to_string(),
+        };
+        let key = keys::failure(&self.run, self.role);
+        if let Err(e) = self.put(&key, wire::encode(&f)) {
+            tracing::warn!("could not report the failure: {e}");
+        }
+    }
+
+    // ---- orchestrator side ----
+
+    /// Sends a control command to the run.
+    pub fn control(
+        &mut self,
+        command: pb::control::Command,
+        reason: &str,
+    ) -> Result<(), RuntimeError> {
+        let c = pb::Control {
+            command: command as i32,
+            reason: reason.to_string(),
+        };
+        let key = keys::control(&self.run);
+        self.put(&key, wire::encode(&c))
+    }
+
+    /// Closes the session (tokens and declarations go with it).
+    pub fn close(self) {
+        let Link { session, .. } = self;
+        let _ = session.close().wait();
+    }
+}
+
+/// Reports a failure of `role` into a link's inbox from another thread.
+#[derive(Clone)]
+pub struct FailureReporter {
+    tx: mpsc::Sender<Incoming>,
+    key: String,
+    role: Role,
+}
+
+impl FailureReporter {
+    pub fn report(&self, step: u64, message: &str) {
+        let f = pb::Failure {
+            role: self.role as i32,
+            step,
+            message: message.to_string(),
+        };
+        let _ = self.tx.send(Incoming::Data {
+            key: self.key.clone(),
+            payload: wire::encode(&f),
+        });
+    }
+}
+
+/// This machine's host name (for the Ready message and recordings).
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_string())
+        .or_else(|_| std::env::var("HOSTNAME"))
+        .unwrap_or_else(|_| "unknown".to_string())
+}
+
+/// Decodes a step message and checks that it is the expected step.
+pub fn expect_step<M: prost::Message + Default>(
+    bytes: &[u8],
+    role: Role,
+    key: &str,
+    expected: u64,
+    step_of: impl Fn(&M) -> u64,
+) -> Result<M, RuntimeError> {
+    let m: M = wire::decode(bytes)?;
+    let got = step_of(&m);
+    if got != expected {
+        return Err(RuntimeError::OutOfOrder {
+            role: role.name(),
+            key: key.to_string(),
+            expected,
+            got,
+        });
+    }
+    Ok(m)
+}
+
+/// Process-wide settings every binary applies first: one Zenoh receive worker (RX defaults to
+/// two; on 2-core machines with four processes one worker per process is faster) unless the user
+/// set `ZENOH_RUNTIME`, and logging from `RUST_LOG` (warnings by default).
+pub fn configure_process() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        std::env::set_var("ZENOH_RUNTIME", DEFAULT_ZENOH_RUNTIME);
+    }
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// The Zenoh runtime threads used unless `ZENOH_RUNTIME` is set.
+pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1))";
+
+/// Exit code for a participant error: 2 for refusals (bad input, version), 1 for a failed run.
+pub fn exit_code(e: &RuntimeError) -> u8 {
+    match e {
+        RuntimeError::Version { .. }
+        | RuntimeError::Refused { .. }
+        | RuntimeError::Config { .. }
+        | RuntimeError::Wire(_) => 2,
+        _ => 1,
+    }
+}
+
+/// Log filter used unless `RUST_LOG` is set. Zenoh logs refused duplicate connections between
+/// gossiping peers (two peers dialling each other at once) as errors; they are harmless.
+pub const DEFAULT_LOG_FILTER: &str = "warn,zenoh_transport::unicast::establishment=off";
