@@ -21,7 +21,6 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     let output = keys::output(&run, Role::Controller);
     link.subscribe(&observer_key)?;
     link.subscribe(&plant_key)?;
-    link.declare_publisher(&output)?;
     link.ready(&[Role::Plant, Role::Observer, Role::Orchestrator])?;
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);

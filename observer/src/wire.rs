@@ -24,7 +24,6 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     let output = keys::output(&run, Role::Observer);
     link.subscribe(&plant_key)?;
     link.subscribe(&controller_key)?;
-    link.declare_publisher(&output)?;
     link.ready(&[Role::Controller, Role::Orchestrator])?;
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);

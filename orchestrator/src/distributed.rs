@@ -9,7 +9,9 @@
 
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
 use protocol::wire::{self, keys, pb, Instantiation, Role, PROTOCOL_VERSION};
@@ -24,7 +26,7 @@ use crate::{OrchestratorError, Prepared};
 #[derive(Debug, Clone)]
 pub enum Participants {
     /// Start them as child processes on loopback; binaries are looked up in `bin_dir`.
-    Local { bin_dir: PathBuf },
+    Local { bin_dir: PathBuf, timeout: f64 },
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
 }
@@ -50,72 +52,101 @@ pub fn default_bin_dir() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
-/// Child participants that are killed when the run ends early.
+/// Child participants. A watcher thread per child reports an early exit into the link (so a
+/// participant that dies is noticed at once, not at a timeout); children still running when the
+/// run ends early are killed.
 struct Children {
-    children: Vec<(Role, Child)>,
+    pids: Vec<(Role, u32)>,
+    exits: mpsc::Receiver<(Role, Option<i32>)>,
+    finished: Arc<AtomicBool>,
+    watchers: Vec<std::thread::JoinHandle<()>>,
 }
 
 impl Children {
-    /// Waits for every child to exit after a normal end (bounded; stragglers are killed).
+    fn spawn(
+        bin_dir: &Path,
+        run: &str,
+        connect: &str,
+        timeout: f64,
+        link: &Link,
+    ) -> Result<Children, OrchestratorError> {
+        let (tx, exits) = mpsc::channel();
+        let finished = Arc::new(AtomicBool::new(false));
+        let mut children = Children {
+            pids: Vec::new(),
+            exits,
+            finished: finished.clone(),
+            watchers: Vec::new(),
+        };
+        for role in Role::PARTICIPANTS {
+            let program = bin_dir.join(role.name());
+            let mut child = Command::new(&program)
+                .args(["--run", run, "--connect", connect])
+                // Port 0: the system picks a free port, announced to the peers by gossip.
+                .args(["--listen", "tcp/127.0.0.1:0"])
+                .args(["--timeout", &timeout.to_string()])
+                .stdin(Stdio::null())
+                .spawn()
+                .map_err(|source| OrchestratorError::Spawn { program, source })?;
+            children.pids.push((role, child.id()));
+            let (tx, finished) = (tx.clone(), finished.clone());
+            let reporter = link.failure_reporter(role);
+            children.watchers.push(std::thread::spawn(move || {
+                let code = child.wait().ok().and_then(|s| s.code());
+                if !finished.load(Ordering::SeqCst) {
+                    let how = code.map_or("was killed".to_string(), |c| format!("exited with {c}"));
+                    reporter.report(0, &format!("the process {how} during the run"));
+                }
+                let _ = tx.send((role, code));
+            }));
+        }
+        Ok(children)
+    }
+
+    /// After a normal end: waits (bounded) for every child to exit; stragglers are killed.
     fn finish(mut self, timeout: Duration) -> Vec<(Role, Option<i32>)> {
+        self.finished.store(true, Ordering::SeqCst);
         let deadline = std::time::Instant::now() + timeout;
         let mut codes = Vec::new();
-        for (role, child) in self.children.iter_mut() {
-            let remaining = deadline.saturating_duration_since(std::time::Instant::now());
-            let code = wait_timeout::ChildExt::wait_timeout(child, remaining)
-                .ok()
-                .flatten()
-                .and_then(|s| s.code());
-            if code.is_none() {
-                let _ = child.kill();
-                let _ = child.wait();
+        while codes.len() < self.pids.len() {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match self.exits.recv_timeout(left) {
+                Ok(exit) => codes.push(exit),
+                Err(_) => break,
             }
-            codes.push((*role, code));
         }
-        self.children.clear();
+        self.kill_all();
         codes
+    }
+
+    fn kill_all(&mut self) {
+        self.finished.store(true, Ordering::SeqCst);
+        for (_, pid) in &self.pids {
+            // SAFETY: kill(2) on a pid we spawned. If it already exited and was reaped the
+            // signal finds nobody (ESRCH); pids are not reused while our watcher holds the child.
+            unsafe {
+                libc::kill(*pid as libc::pid_t, libc::SIGKILL);
+            }
+        }
     }
 }
 
 impl Drop for Children {
     fn drop(&mut self) {
-        for (_, child) in self.children.iter_mut() {
-            let _ = child.kill();
-            let _ = child.wait();
+        self.kill_all();
+        for w in self.watchers.drain(..) {
+            let _ = w.join();
         }
     }
 }
 
 fn free_port() -> Result<u16, OrchestratorError> {
-    let listener =
-        TcpListener::bind("127.0.0.1:0").map_err(|source| OrchestratorError::Output {
-            path: PathBuf::from("tcp/127.0.0.1:0"),
-            source,
-        })?;
-    listener
-        .local_addr()
-        .map(|a| a.port())
-        .map_err(|source| OrchestratorError::Output {
-            path: PathBuf::from("tcp/127.0.0.1:0"),
-            source,
-        })
-}
-
-fn spawn(
-    bin_dir: &Path,
-    role: Role,
-    run: &str,
-    connect: &str,
-    listen: &str,
-    timeout: f64,
-) -> Result<Child, OrchestratorError> {
-    let program = bin_dir.join(role.name());
-    Command::new(&program)
-        .args(["--run", run, "--connect", connect, "--listen", listen])
-        .args(["--timeout", &timeout.to_string()])
-        .stdin(Stdio::null())
-        .spawn()
-        .map_err(|source| OrchestratorError::Spawn { program, source })
+    let error = |source| OrchestratorError::Output {
+        path: PathBuf::from("tcp/127.0.0.1:0"),
+        source,
+    };
+    let listener = TcpListener::bind("127.0.0.1:0").map_err(error)?;
+    listener.local_addr().map(|a| a.port()).map_err(error)
 }
 
 /// Runs a prepared scenario distributed over Zenoh.
@@ -129,37 +160,32 @@ pub fn run(
     let gains = Gains::of(&prepared.design, scenario);
     let mut writer = csv.map(CsvWriter::create).transpose()?;
 
-    let (args, children) = match participants {
+    // The orchestrator's session is up (and its port bound) before any child starts.
+    let (args, local) = match participants {
         Participants::Remote(args) => (args.clone(), None),
-        Participants::Local { bin_dir } => {
+        Participants::Local { bin_dir, timeout } => {
             let run = format!("local-{}-{}", std::process::id(), unique_suffix());
-            let ports = (0..4).map(|_| free_port()).collect::<Result<Vec<_>, _>>()?;
-            let endpoint = |p: u16| format!("tcp/127.0.0.1:{p}");
+            let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
             let args = ZenohArgs {
-                run: run.clone(),
-                listen: vec![endpoint(ports[0])],
-                timeout: 30.0,
+                run,
+                listen: vec![endpoint.clone()],
+                timeout: *timeout,
                 ..ZenohArgs::default()
             };
-            let mut children = Children {
-                children: Vec::new(),
-            };
-            for (i, role) in Role::PARTICIPANTS.iter().enumerate() {
-                let child = spawn(
-                    bin_dir,
-                    *role,
-                    &run,
-                    &endpoint(ports[0]),
-                    &endpoint(ports[i + 1]),
-                    args.timeout,
-                )?;
-                children.children.push((*role, child));
-            }
-            (args, Some(children))
+            (args, Some((bin_dir.clone(), endpoint)))
         }
     };
-
     let mut link = Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
+    let children = match &local {
+        Some((bin_dir, endpoint)) => Some(Children::spawn(
+            bin_dir,
+            &args.run,
+            endpoint,
+            args.timeout,
+            &link,
+        )?),
+        None => None,
+    };
     let run_id = link.run_id().to_string();
     let result = drive(
         &mut link,
@@ -207,6 +233,9 @@ fn unique_suffix() -> u128 {
         .unwrap_or(0)
 }
 
+/// How long to wait for an answer before repeating a handshake message.
+const RETRY: Duration = Duration::from_millis(500);
+
 type Rows<'a> = &'a mut Option<CsvWriter>;
 
 fn drive(
@@ -250,32 +279,61 @@ fn drive(
     };
     let message = wire::encode(&instantiation.to_message());
     link.declare_token(&keys::subscribed(run, Role::Orchestrator))?;
-    for role in Role::PARTICIPANTS {
-        link.put(&keys::instantiate(run, role), message.clone())?;
-    }
+    // Instantiate until every participant answered; a lost message is simply sent again.
     let mut hosts = Vec::new();
-    for role in Role::PARTICIPANTS {
-        let key = keys::ready(run, role);
-        let bytes = link.next(&key, &format!("{}'s Ready", role.name()))?;
-        let ready: pb::Ready = wire::decode(&bytes)?;
-        if ready.protocol_version != PROTOCOL_VERSION {
-            return Err(RuntimeError::Version {
-                role: role.name(),
-                us: "orchestrator",
-                theirs: ready.protocol_version,
-                ours: PROTOCOL_VERSION,
+    let mut waiting: Vec<Role> = Role::PARTICIPANTS.to_vec();
+    let deadline = std::time::Instant::now() + timeout;
+    while !waiting.is_empty() {
+        if std::time::Instant::now() >= deadline {
+            let names: Vec<&str> = waiting.iter().map(|r| r.name()).collect();
+            return Err(RuntimeError::Timeout {
+                what: format!("Ready from {}", names.join(", ")),
+                seconds: timeout.as_secs_f64(),
             });
         }
-        if !ready.error.is_empty() {
-            return Err(RuntimeError::Refused {
-                role: role.name(),
-                reason: ready.error,
-            });
+        for role in &waiting {
+            link.put(&keys::instantiate(run, *role), message.clone())?;
         }
-        hosts.push((role, ready.host));
+        let ready_keys: Vec<String> = waiting.iter().map(|r| keys::ready(run, *r)).collect();
+        link.wait_any(&ready_keys, RETRY)?;
+        for role in waiting.clone() {
+            let Some(bytes) = link.try_next(&keys::ready(run, role))? else {
+                continue;
+            };
+            let ready: pb::Ready = wire::decode(&bytes)?;
+            if ready.protocol_version != PROTOCOL_VERSION {
+                return Err(RuntimeError::Version {
+                    role: role.name(),
+                    us: "orchestrator",
+                    theirs: ready.protocol_version,
+                    ours: PROTOCOL_VERSION,
+                });
+            }
+            if !ready.error.is_empty() {
+                return Err(RuntimeError::Refused {
+                    role: role.name(),
+                    reason: ready.error,
+                });
+            }
+            hosts.push((role, ready.host));
+            waiting.retain(|r| *r != role);
+        }
     }
-
-    link.control(pb::control::Command::Start, "")?;
+    hosts.sort_by_key(|(r, _)| *r as i32);
+    // Start until the plant's first output shows it started.
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        link.control(pb::control::Command::Start, "")?;
+        if link.wait_any(&outputs[..1], RETRY)? {
+            break;
+        }
+        if std::time::Instant::now() >= deadline {
+            return Err(RuntimeError::Timeout {
+                what: "the plant's first output after start".into(),
+                seconds: timeout.as_secs_f64(),
+            });
+        }
+    }
     let mut summary = SummaryBuilder::new(scenario);
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {

@@ -119,6 +119,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 } else {
                     distributed::Participants::Local {
                         bin_dir: distributed::default_bin_dir(),
+                        timeout: zenoh.timeout,
                     }
                 };
                 let run = distributed::run(&prepared, &participants, csv.as_deref(), |_| {})?;

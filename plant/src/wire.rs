@@ -21,7 +21,6 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
         keys::output(&run, Role::Plant),
     );
     link.subscribe(&input)?;
-    link.declare_publisher(&output)?;
     link.ready(&[Role::Observer, Role::Controller, Role::Orchestrator])?;
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);

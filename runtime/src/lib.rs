@@ -102,6 +102,13 @@ impl ZenohArgs {
                 set(&mut c, "mode", "\"peer\"")?;
                 set(&mut c, "transport/unicast/lowlatency", "true")?;
                 set(&mut c, "transport/unicast/qos/enabled", "false")?;
+                // Of two gossiping peers only the one with the greater id dials: two peers
+                // dialling each other at once can both be refused and stay unconnected.
+                set(
+                    &mut c,
+                    "scouting/gossip/autoconnect_strategy",
+                    "\"greater-zid\"",
+                )?;
                 c
             }
         };
@@ -152,7 +159,6 @@ pub struct Link {
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     liveliness_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     tokens: Vec<zenoh::liveliness::LivelinessToken>,
-    publishers: HashMap<String, zenoh::pubsub::Publisher<'static>>,
 }
 
 impl Link {
@@ -173,7 +179,6 @@ impl Link {
             subscribers: Vec::new(),
             liveliness_subscribers: Vec::new(),
             tokens: Vec::new(),
-            publishers: HashMap::new(),
         };
         let run = link.run.clone();
         link.subscribe(&keys::control(&run))?;
@@ -243,37 +248,17 @@ impl Link {
         Ok(())
     }
 
-    /// Publishes bytes on a key (reliable, blocking on congestion, express: no batching delay).
+    /// Publishes bytes on a key: reliable, blocking on congestion, express (no batching delay).
+    /// Plain session puts, not declared publishers: a declared publisher maps its key to an id
+    /// on one transport, and while gossiping peers replace a duplicate transport that mapping
+    /// can be missing on the surviving one ("unknown expr_id") and the message is dropped.
     pub fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<(), RuntimeError> {
-        if !self.publishers.contains_key(key) {
-            let publisher = self
-                .session
-                .declare_publisher(key.to_string())
-                .congestion_control(CongestionControl::Block)
-                .express(true)
-                .wait()
-                .map_err(zerr)?;
-            self.publishers.insert(key.to_string(), publisher);
-        }
-        match self.publishers.get(key) {
-            Some(p) => p.put(payload).wait().map_err(zerr),
-            None => Err(RuntimeError::Zenoh(format!("no publisher for {key}"))),
-        }
-    }
-
-    /// Declares the publisher of a key ahead of its first use.
-    pub fn declare_publisher(&mut self, key: &str) -> Result<(), RuntimeError> {
-        if !self.publishers.contains_key(key) {
-            let publisher = self
-                .session
-                .declare_publisher(key.to_string())
-                .congestion_control(CongestionControl::Block)
-                .express(true)
-                .wait()
-                .map_err(zerr)?;
-            self.publishers.insert(key.to_string(), publisher);
-        }
-        Ok(())
+        self.session
+            .put(key.to_string(), payload)
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(zerr)
     }
 
     /// Moves one incoming item into the buffers; control and failures become errors.
@@ -373,6 +358,20 @@ impl Link {
         }) {
             Ok(()) => Ok(out),
             Err(RuntimeError::Timeout { .. }) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Waits up to `timeout` until a message is buffered on any of `keys` (not taking it);
+    /// returns whether one is.
+    pub fn wait_any(&mut self, keys: &[String], timeout: Duration) -> Result<bool, RuntimeError> {
+        let has = |link: &Link| {
+            keys.iter()
+                .any(|k| link.pending.get(k).is_some_and(|q| !q.is_empty()))
+        };
+        match self.wait_until("messages", timeout, |link| Ok(has(link))) {
+            Ok(()) => Ok(true),
+            Err(RuntimeError::Timeout { .. }) => Ok(false),
             Err(e) => Err(e),
         }
     }
@@ -488,14 +487,28 @@ impl Link {
         self.put(&key, wire::encode(&ready))
     }
 
-    /// Waits for Control::START.
+    /// Waits for Control::START. A repeated Instantiate means the orchestrator missed our
+    /// Ready: answer it again.
     pub fn wait_start(&mut self) -> Result<(), RuntimeError> {
-        let key = keys::control(&self.run);
+        let control = keys::control(&self.run);
+        let instantiate = keys::instantiate(&self.run, self.role);
+        let deadline = Instant::now() + self.timeout;
         loop {
-            let bytes = self.next(&key, "the orchestrator's start")?;
-            let c: pb::Control = wire::decode(&bytes)?;
-            if c.command() == pb::control::Command::Start {
-                return Ok(());
+            let left = deadline.saturating_duration_since(Instant::now());
+            if !self.wait_any(&[control.clone(), instantiate.clone()], left)? {
+                return Err(RuntimeError::Timeout {
+                    what: "the orchestrator's start".into(),
+                    seconds: self.timeout.as_secs_f64(),
+                });
+            }
+            if let Some(bytes) = self.try_next(&control)? {
+                let c: pb::Control = wire::decode(&bytes)?;
+                if c.command() == pb::control::Command::Start {
+                    return Ok(());
+                }
+            }
+            if self.try_next(&instantiate)?.is_some() {
+                self.send_ready("")?;
             }
         }
     }
