@@ -1,75 +1,20 @@
 //! End-to-end tests of the `orchestrator` binary: real processes, real files read back.
 
-use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::Duration;
+mod common;
 
-use wait_timeout::ChildExt;
+use std::fs;
+use std::path::Path;
+
+use common::{listing, repo, Outcome};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
-const TIMEOUT: Duration = Duration::from_secs(120);
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 fn paper_text() -> String {
     fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap()
 }
 
-/// A child process that is killed if the test ends before it does.
-struct Guard(Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-struct Outcome {
-    status: ExitStatus,
-    stdout: String,
-    stderr: String,
-}
-
-/// Runs the orchestrator in `dir` with a time bound; output goes through files (no pipe limits).
 fn orchestrator(dir: &Path, args: &[&str]) -> Outcome {
-    let (out_path, err_path) = (dir.join(".stdout"), dir.join(".stderr"));
-    let child = Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(fs::File::create(&out_path).unwrap())
-        .stderr(fs::File::create(&err_path).unwrap())
-        .spawn()
-        .expect("start orchestrator");
-    let mut guard = Guard(child);
-    let status = guard
-        .0
-        .wait_timeout(TIMEOUT)
-        .unwrap()
-        .unwrap_or_else(|| panic!("orchestrator {args:?} did not finish in {TIMEOUT:?}"));
-    let read = |p: &Path| {
-        let s = fs::read_to_string(p).unwrap_or_default();
-        let _ = fs::remove_file(p);
-        s
-    };
-    Outcome {
-        status,
-        stdout: read(&out_path),
-        stderr: read(&err_path),
-    }
-}
-
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
+    common::run(Path::new(BIN), dir, args)
 }
 
 #[test]

@@ -1,0 +1,109 @@
+//! Helpers shared by the end-to-end tests: bounded child processes that die with the test.
+
+#![allow(dead_code)]
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::Duration;
+
+use wait_timeout::ChildExt;
+
+pub const TIMEOUT: Duration = Duration::from_secs(120);
+
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A sibling binary of the one under test (cargo builds all workspace binaries there).
+pub fn sibling(bin: &str, name: &str) -> PathBuf {
+    let path = Path::new(bin).with_file_name(name);
+    assert!(
+        path.exists(),
+        "{} is missing: build the workspace first (cargo test --workspace builds it)",
+        path.display()
+    );
+    path
+}
+
+/// A child process that is killed if the test ends before it does.
+pub struct Guard {
+    pub child: Child,
+    out: PathBuf,
+    err: PathBuf,
+}
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub struct Outcome {
+    pub status: ExitStatus,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Starts `program args` in `dir`, output to files named after `tag`.
+pub fn start(program: &Path, dir: &Path, tag: &str, args: &[&str]) -> Guard {
+    let (out, err) = (
+        dir.join(format!(".{tag}.out")),
+        dir.join(format!(".{tag}.err")),
+    );
+    let child = Command::new(program)
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(fs::File::create(&out).unwrap())
+        .stderr(fs::File::create(&err).unwrap())
+        .spawn()
+        .unwrap_or_else(|e| panic!("start {}: {e}", program.display()));
+    Guard { child, out, err }
+}
+
+impl Guard {
+    /// Waits (bounded) for the process and collects its output.
+    pub fn finish(mut self) -> Outcome {
+        let status = self
+            .child
+            .wait_timeout(TIMEOUT)
+            .unwrap()
+            .unwrap_or_else(|| panic!("process did not finish in {TIMEOUT:?}"));
+        let read = |p: &Path| {
+            let s = fs::read_to_string(p).unwrap_or_default();
+            let _ = fs::remove_file(p);
+            s
+        };
+        Outcome {
+            status,
+            stdout: read(&self.out),
+            stderr: read(&self.err),
+        }
+    }
+}
+
+/// Runs a program to completion (bounded).
+pub fn run(program: &Path, dir: &Path, args: &[&str]) -> Outcome {
+    start(program, dir, "run", args).finish()
+}
+
+pub fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        // Our own process logs (.<tag>.out/.err) are not the program's output.
+        .filter(|n| !(n.starts_with('.') && (n.ends_with(".out") || n.ends_with(".err"))))
+        .collect();
+    v.sort();
+    v
+}
+
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}

@@ -1,0 +1,134 @@
+//! Distributed runs: real participant processes over Zenoh on loopback.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+
+use common::{free_port, listing, repo, run, sibling, start};
+
+const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
+
+fn shipped_scenarios() -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = fs::read_dir(repo().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn distributed_csv_equals_in_process_for_every_shipped_scenario() {
+    let scenarios = shipped_scenarios();
+    assert!(scenarios.len() >= 2);
+    for scenario in scenarios {
+        let dir = tempfile::tempdir().unwrap();
+        let s = scenario.to_str().unwrap();
+        let local = run(
+            Path::new(BIN),
+            dir.path(),
+            &["run", s, "--in-process", "--csv", "i.csv"],
+        );
+        assert!(local.status.success(), "{}", local.stderr);
+        let dist = run(Path::new(BIN), dir.path(), &["run", s, "--csv", "d.csv"]);
+        assert!(dist.status.success(), "{s}: {}", dist.stderr);
+        assert!(dist.stdout.contains("distributed"), "{}", dist.stdout);
+        let (a, b) = (
+            fs::read(dir.path().join("i.csv")).unwrap(),
+            fs::read(dir.path().join("d.csv")).unwrap(),
+        );
+        assert!(a.len() > 100_000);
+        assert!(
+            a == b,
+            "{s}: distributed CSV differs from the in-process one"
+        );
+        // Same summary lines too.
+        let summary = |t: &str| t.lines().skip(1).map(str::to_string).collect::<Vec<_>>();
+        assert_eq!(summary(&local.stdout), summary(&dist.stdout));
+    }
+}
+
+#[test]
+fn remote_mode_attaches_to_participants_started_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo().join("scenarios/paper-200kmh.toml");
+    let s = scenario.to_str().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let orchestrator = start(
+        Path::new(BIN),
+        dir.path(),
+        "orchestrator",
+        &[
+            "run", s, "--remote", "--run", "by-hand", "--listen", &endpoint, "--csv", "r.csv",
+        ],
+    );
+    let participants: Vec<_> = ["plant", "observer", "controller"]
+        .iter()
+        .map(|role| {
+            start(
+                &sibling(BIN, role),
+                dir.path(),
+                role,
+                &["--run", "by-hand", "--connect", &endpoint],
+            )
+        })
+        .collect();
+    let out = orchestrator.finish();
+    assert!(out.status.success(), "{}", out.stderr);
+    for p in participants {
+        let o = p.finish();
+        assert!(o.status.success(), "participant: {}", o.stderr);
+    }
+    let local = run(
+        Path::new(BIN),
+        dir.path(),
+        &["run", s, "--in-process", "--csv", "i.csv"],
+    );
+    assert!(local.status.success());
+    assert_eq!(
+        fs::read(dir.path().join("r.csv")).unwrap(),
+        fs::read(dir.path().join("i.csv")).unwrap()
+    );
+}
+
+#[test]
+fn remote_mode_names_the_missing_participant_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo().join("scenarios/paper.toml");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let orchestrator = start(
+        Path::new(BIN),
+        dir.path(),
+        "orchestrator",
+        &[
+            "run",
+            scenario.to_str().unwrap(),
+            "--remote",
+            "--run",
+            "partial",
+            "--listen",
+            &endpoint,
+            "--timeout",
+            "3",
+            "--csv",
+            "r.csv",
+        ],
+    );
+    let _present: Vec<_> = ["plant", "observer"]
+        .iter()
+        .map(|role| {
+            start(
+                &sibling(BIN, role),
+                dir.path(),
+                role,
+                &["--run", "partial", "--connect", &endpoint, "--timeout", "5"],
+            )
+        })
+        .collect();
+    let out = orchestrator.finish();
+    assert_eq!(out.status.code(), Some(1), "{}", out.stderr);
+    assert!(out.stderr.contains("missing: controller"), "{}", out.stderr);
+    assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
+}
