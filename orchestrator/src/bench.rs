@@ -72,3 +72,95 @@ pub fn in_process(
         steps_per_run: steps,
     })
 }
+
+/// Rounds of the raw ring per repetition (after a warm-up of a tenth of that).
+pub const RING_ROUNDS: u64 = 10_000;
+
+/// The raw Zenoh ring through three processes (`orchestrator ring-node`), rounds per second.
+pub fn raw_ring(
+    bin: &std::path::Path,
+    rounds: u64,
+    timeout: f64,
+) -> Result<f64, OrchestratorError> {
+    use crate::distributed::{free_port, unique_suffix, Children};
+    use protocol::wire::{pb, Role};
+    let run = format!("ring-{}-{}", std::process::id(), unique_suffix());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+    let args = runtime::ZenohArgs {
+        run: run.clone(),
+        listen: vec![endpoint.clone()],
+        timeout,
+        ..runtime::ZenohArgs::default()
+    };
+    let mut link =
+        runtime::Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
+    let result = runtime::ring::result_key(&run);
+    link.subscribe(&result)
+        .map_err(OrchestratorError::Runtime)?;
+    let specs = (0..3)
+        .map(|i| {
+            let a = [
+                "ring-node",
+                "--index",
+                &i.to_string(),
+                "--nodes",
+                "3",
+                "--rounds",
+                &rounds.to_string(),
+                "--warmup",
+                &(rounds / 10).to_string(),
+                "--run",
+                &run,
+                "--connect",
+                &endpoint,
+                "--listen",
+                "tcp/127.0.0.1:0",
+                "--timeout",
+                &timeout.to_string(),
+            ];
+            (
+                Role::Unspecified,
+                bin.to_path_buf(),
+                a.iter().map(|s| s.to_string()).collect(),
+            )
+        })
+        .collect();
+    let children = Children::spawn(specs, &link)?;
+    let rate = link
+        .next(&result, "the ring's result")
+        .map_err(OrchestratorError::Runtime)
+        .map(|b| {
+            let mut x = [0u8; 8];
+            x.copy_from_slice(&b[..8.min(b.len())]);
+            f64::from_le_bytes(x)
+        });
+    let _ = link.control(pb::control::Command::Terminate, "");
+    children.finish(std::time::Duration::from_secs(10));
+    link.close();
+    rate
+}
+
+/// Steps per second of a distributed run of the scenario, START to last step.
+pub fn distributed(prepared: &Prepared, timeout: f64) -> Result<f64, OrchestratorError> {
+    let participants = crate::distributed::Participants::Local {
+        bin_dir: crate::distributed::default_bin_dir(),
+        timeout,
+    };
+    let run = crate::distributed::run(prepared, &participants, None, |_| {})?;
+    Ok(prepared.scenario.steps() as f64 / run.stepping_seconds)
+}
+
+/// All figures of `orchestrator bench`, measured in one invocation on the same settings.
+#[derive(Debug, Clone, Serialize)]
+pub struct FullBenchReport {
+    pub scenario: String,
+    pub raw_ring_steps_per_s: f64,
+    pub distributed_steps_per_s: f64,
+    pub in_process_steps_per_s: f64,
+    /// distributed / raw ring.
+    pub ratio: f64,
+    pub design_ms: f64,
+    pub distributed_steps: u64,
+    pub repetitions: usize,
+    pub zenoh_runtime: String,
+}

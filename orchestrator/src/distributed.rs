@@ -38,6 +38,8 @@ pub struct DistributedRun {
     /// Host of each participant, from its Ready message.
     pub hosts: Vec<(Role, String)>,
     pub run_id: String,
+    /// Wall time from START to the last step, s.
+    pub stepping_seconds: f64,
 }
 
 /// The directory of the running executable (where cargo puts the sibling binaries).
@@ -55,7 +57,7 @@ pub fn default_bin_dir() -> PathBuf {
 /// Child participants. A watcher thread per child reports an early exit into the link (so a
 /// participant that dies is noticed at once, not at a timeout); children still running when the
 /// run ends early are killed.
-struct Children {
+pub(crate) struct Children {
     pids: Vec<(Role, u32)>,
     exits: mpsc::Receiver<(Role, Option<i32>)>,
     finished: Arc<AtomicBool>,
@@ -63,11 +65,40 @@ struct Children {
 }
 
 impl Children {
-    fn spawn(
+    /// Starts the three participants of a local run.
+    fn participants(
         bin_dir: &Path,
         run: &str,
         connect: &str,
         timeout: f64,
+        link: &Link,
+    ) -> Result<Children, OrchestratorError> {
+        let specs = Role::PARTICIPANTS
+            .iter()
+            .map(|role| {
+                let args = [
+                    "--run",
+                    run,
+                    "--connect",
+                    connect,
+                    // Port 0: the system picks a free port, announced to the peers by gossip.
+                    "--listen",
+                    "tcp/127.0.0.1:0",
+                    "--timeout",
+                    &timeout.to_string(),
+                ]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+                (*role, bin_dir.join(role.name()), args)
+            })
+            .collect();
+        Children::spawn(specs, link)
+    }
+
+    /// Starts processes `(role, program, args)`, each watched for an early exit.
+    pub(crate) fn spawn(
+        specs: Vec<(Role, PathBuf, Vec<String>)>,
         link: &Link,
     ) -> Result<Children, OrchestratorError> {
         let (tx, exits) = mpsc::channel();
@@ -78,13 +109,9 @@ impl Children {
             finished: finished.clone(),
             watchers: Vec::new(),
         };
-        for role in Role::PARTICIPANTS {
-            let program = bin_dir.join(role.name());
+        for (role, program, args) in specs {
             let mut child = Command::new(&program)
-                .args(["--run", run, "--connect", connect])
-                // Port 0: the system picks a free port, announced to the peers by gossip.
-                .args(["--listen", "tcp/127.0.0.1:0"])
-                .args(["--timeout", &timeout.to_string()])
+                .args(&args)
                 .stdin(Stdio::null())
                 .spawn()
                 .map_err(|source| OrchestratorError::Spawn { program, source })?;
@@ -104,7 +131,7 @@ impl Children {
     }
 
     /// After a normal end: waits (bounded) for every child to exit; stragglers are killed.
-    fn finish(mut self, timeout: Duration) -> Vec<(Role, Option<i32>)> {
+    pub(crate) fn finish(mut self, timeout: Duration) -> Vec<(Role, Option<i32>)> {
         self.finished.store(true, Ordering::SeqCst);
         let deadline = std::time::Instant::now() + timeout;
         let mut codes = Vec::new();
@@ -140,7 +167,7 @@ impl Drop for Children {
     }
 }
 
-fn free_port() -> Result<u16, OrchestratorError> {
+pub(crate) fn free_port() -> Result<u16, OrchestratorError> {
     let error = |source| OrchestratorError::Output {
         path: PathBuf::from("tcp/127.0.0.1:0"),
         source,
@@ -177,7 +204,7 @@ pub fn run(
     };
     let mut link = Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
     let children = match &local {
-        Some((bin_dir, endpoint)) => Some(Children::spawn(
+        Some((bin_dir, endpoint)) => Some(Children::participants(
             bin_dir,
             &args.run,
             endpoint,
@@ -197,7 +224,7 @@ pub fn run(
         &mut progress,
     );
     match result {
-        Ok((summary, hosts)) => {
+        Ok((summary, hosts, stepping_seconds)) => {
             // Normal end: participants leave on TERMINATE.
             let _ = link.control(pb::control::Command::Terminate, "");
             if let Some(children) = children {
@@ -215,6 +242,7 @@ pub fn run(
                 summary,
                 hosts,
                 run_id,
+                stepping_seconds,
             })
         }
         Err(e) => {
@@ -226,12 +254,15 @@ pub fn run(
     }
 }
 
-fn unique_suffix() -> u128 {
+pub(crate) fn unique_suffix() -> u128 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos())
         .unwrap_or(0)
 }
+
+/// Steps of outputs the orchestrator takes per wake-up.
+const BULK_STEPS: usize = 64;
 
 /// How long to wait for an answer before repeating a handshake message.
 const RETRY: Duration = Duration::from_millis(500);
@@ -246,7 +277,7 @@ fn drive(
     args: &ZenohArgs,
     writer: Rows<'_>,
     progress: &mut impl FnMut(u64),
-) -> Result<(Summary, Vec<(Role, String)>), RuntimeError> {
+) -> Result<(Summary, Vec<(Role, String)>, f64), RuntimeError> {
     let scenario = &prepared.scenario;
     let timeout = args.timeout();
     // Subscriptions first: outputs, readiness, liveliness.
@@ -254,9 +285,8 @@ fn drive(
         .iter()
         .map(|r| keys::output(run, *r))
         .collect();
-    for key in &outputs {
-        link.subscribe(key)?;
-    }
+    // The orchestrator is off the critical path: it takes the outputs in batches.
+    link.subscribe_bulk(&outputs, 3 * BULK_STEPS, 3 * (scenario.steps() + 1))?;
     link.subscribe(&keys::ready_any(run))?;
     link.watch_liveliness(&keys::alive_any(run))?;
     link.watch_liveliness(&keys::subscribed_any(run))?;
@@ -320,12 +350,16 @@ fn drive(
         }
     }
     hosts.sort_by_key(|(r, _)| *r as i32);
-    // Start until the plant's first output shows it started.
-    let deadline = std::time::Instant::now() + timeout;
+    // Start until the plant shows it started.
+    link.watch_liveliness(&keys::started(run))?;
+    let started = std::time::Instant::now();
+    let deadline = started + timeout;
     loop {
         link.control(pb::control::Command::Start, "")?;
-        if link.wait_any(&outputs[..1], RETRY)? {
-            break;
+        match link.wait_tokens(&[keys::started(run)], "the plant's start", RETRY) {
+            Ok(()) => break,
+            Err(RuntimeError::Timeout { .. }) => {}
+            Err(e) => return Err(e),
         }
         if std::time::Instant::now() >= deadline {
             return Err(RuntimeError::Timeout {
@@ -381,7 +415,7 @@ fn drive(
             progress(k);
         }
     }
-    Ok((summary.finish(), hosts))
+    Ok((summary.finish(), hosts, started.elapsed().as_secs_f64()))
 }
 
 fn four(v: &[f64], what: &'static str) -> Result<[f64; 4], RuntimeError> {

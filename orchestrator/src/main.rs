@@ -62,11 +62,14 @@ enum Command {
         #[arg(long, value_name = "DIR", default_value = "figures")]
         out: PathBuf,
     },
-    /// Measure in-process steps per second and the design time.
+    /// Measure the raw Zenoh ring, the distributed run, the in-process engine and the design.
     Bench {
-        /// Benchmark the in-process engine.
+        /// Only the in-process engine and the design.
         #[arg(long)]
         in_process: bool,
+        /// Simulated seconds of each distributed repetition.
+        #[arg(long, default_value_t = 10.0)]
+        distributed_seconds: f64,
         #[arg(long, default_value = "scenarios/paper.toml")]
         scenario: PathBuf,
         /// Also write the figures as JSON.
@@ -75,6 +78,20 @@ enum Command {
         /// Repetitions of the timed engine runs and of the design.
         #[arg(long, default_value_t = 21)]
         repetitions: usize,
+    },
+    /// One node of the raw ring (started by `bench`).
+    #[command(hide = true)]
+    RingNode {
+        #[arg(long)]
+        index: usize,
+        #[arg(long)]
+        nodes: usize,
+        #[arg(long)]
+        rounds: u64,
+        #[arg(long)]
+        warmup: u64,
+        #[command(flatten)]
+        zenoh: runtime::ZenohArgs,
     },
 }
 
@@ -194,7 +211,8 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             Ok(())
         }
         Command::Bench {
-            in_process: _,
+            in_process,
+            distributed_seconds,
             scenario,
             json,
             repetitions,
@@ -216,13 +234,78 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 report.design_ms,
                 5.0 / report.design_ms
             );
+            if in_process {
+                if let Some(path) = json {
+                    write_file(
+                        &path,
+                        &serde_json::to_string_pretty(&report).unwrap_or_default(),
+                    )?;
+                }
+                return Ok(());
+            }
+            // Distributed figures: the ring and the run alternate so both see the same machine.
+            let mut long = prepared.scenario.clone();
+            long.simulation.duration = distributed_seconds.max(long.simulation.step);
+            long.simulation.evaluate_from = 0.0;
+            let long = orchestrator::Prepared {
+                path: prepared.path.clone(),
+                scenario: long,
+                design: prepared.design.clone(),
+            };
+            let exe = std::env::current_exe().map_err(|source| OrchestratorError::Input {
+                path: PathBuf::from("/proc/self/exe"),
+                source,
+            })?;
+            let reps = repetitions.clamp(1, 5);
+            let (mut rings, mut runs) = (Vec::new(), Vec::new());
+            for _ in 0..reps {
+                rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0)?);
+                runs.push(bench::distributed(&long, 60.0)?);
+            }
+            let median = |mut v: Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let (ring, dist) = (median(rings), median(runs));
+            let full = bench::FullBenchReport {
+                scenario: name,
+                raw_ring_steps_per_s: ring,
+                distributed_steps_per_s: dist,
+                in_process_steps_per_s: report.in_process_steps_per_s,
+                ratio: dist / ring,
+                design_ms: report.design_ms,
+                distributed_steps: long.scenario.steps(),
+                repetitions: reps,
+                zenoh_runtime: std::env::var("ZENOH_RUNTIME").unwrap_or_default(),
+            };
+            println!(
+                "  raw ring     {:>12.0} steps/s   (3 processes forwarding {} bytes, medians of {reps})",
+                full.raw_ring_steps_per_s,
+                runtime::ring::RING_PAYLOAD
+            );
+            println!(
+                "  distributed  {:>12.0} steps/s   ({} steps)",
+                full.distributed_steps_per_s, full.distributed_steps
+            );
+            println!(
+                "  ratio        {:>12.3}           (distributed / raw ring; target >= 0.8)",
+                full.ratio
+            );
             if let Some(path) = json {
                 write_file(
                     &path,
-                    &serde_json::to_string_pretty(&report).unwrap_or_default(),
+                    &serde_json::to_string_pretty(&full).unwrap_or_default(),
                 )?;
             }
             Ok(())
         }
+        Command::RingNode {
+            index,
+            nodes,
+            rounds,
+            warmup,
+            zenoh,
+        } => runtime::ring::node(&zenoh, index, nodes, warmup, rounds)
+            .map_err(OrchestratorError::Runtime),
     }
 }

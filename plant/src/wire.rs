@@ -23,6 +23,7 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     link.subscribe(&input)?;
     link.ready(&[Role::Observer, Role::Controller, Role::Orchestrator])?;
     link.wait_start()?;
+    link.declare_token(&keys::started(&run))?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {
         let o = plant.outputs();

@@ -94,6 +94,11 @@ pub mod keys {
         format!("pac/{run}/subscribed/*")
     }
 
+    /// Liveliness token of the plant once it has started stepping.
+    pub fn started(run: &str) -> String {
+        format!("pac/{run}/started/plant")
+    }
+
     pub fn instantiate(run: &str, role: Role) -> String {
         format!("pac/{run}/{}/instantiate", role.name())
     }

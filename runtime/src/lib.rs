@@ -12,6 +12,8 @@
 //! consumer of its outputs has declared theirs (so no step message can be lost to a subscription
 //! still in flight), then answers `Ready`. `Control::START` begins the run.
 
+pub mod ring;
+
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -141,8 +143,16 @@ fn json_list(items: &[String]) -> String {
 
 /// What the session's callbacks hand to the owner.
 enum Incoming {
-    Data { key: String, payload: Vec<u8> },
-    Liveliness { key: String, alive: bool },
+    Data {
+        key: String,
+        payload: Vec<u8>,
+    },
+    Liveliness {
+        key: String,
+        alive: bool,
+    },
+    /// Data delivered in bulk (see [`Link::subscribe_bulk`]).
+    Batch(Vec<(String, Vec<u8>)>),
 }
 
 /// A Zenoh session bound to a run and a role.
@@ -216,6 +226,40 @@ impl Link {
         Ok(())
     }
 
+    /// Subscribes to keys whose samples are handed over in batches of `every` (and the rest once
+    /// `total` samples have arrived): for a listener off the critical path, such as the
+    /// orchestrator, this saves a thread wake-up per message while the participants step.
+    pub fn subscribe_bulk(
+        &mut self,
+        keys: &[String],
+        every: usize,
+        total: u64,
+    ) -> Result<(), RuntimeError> {
+        let shared = std::sync::Arc::new(std::sync::Mutex::new((Vec::new(), 0u64)));
+        for key in keys {
+            let (tx, shared) = (self.tx.clone(), shared.clone());
+            let sub = self
+                .session
+                .declare_subscriber(key.clone())
+                .callback(move |sample| {
+                    let Ok(mut guard) = shared.lock() else { return };
+                    let (batch, count) = &mut *guard;
+                    batch.push((
+                        sample.key_expr().as_str().to_string(),
+                        sample.payload().to_bytes().into_owned(),
+                    ));
+                    *count += 1;
+                    if batch.len() >= every || *count >= total {
+                        let _ = tx.send(Incoming::Batch(std::mem::take(batch)));
+                    }
+                })
+                .wait()
+                .map_err(zerr)?;
+            self.subscribers.push(sub);
+        }
+        Ok(())
+    }
+
     /// Follows the liveliness tokens under a key expression (including those already present).
     pub fn watch_liveliness(&mut self, key: &str) -> Result<(), RuntimeError> {
         let tx = self.tx.clone();
@@ -274,6 +318,11 @@ impl Link {
                             role: keys::role_in(&key).map_or("a participant", Role::name),
                         });
                     }
+                }
+            }
+            Incoming::Batch(items) => {
+                for (key, payload) in items {
+                    self.absorb(Incoming::Data { key, payload })?;
                 }
             }
             Incoming::Data { key, payload } => {
