@@ -132,3 +132,56 @@ fn remote_mode_names_the_missing_participant_and_writes_nothing() {
     assert!(out.stderr.contains("missing: controller"), "{}", out.stderr);
     assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
 }
+
+#[test]
+fn a_participant_of_another_protocol_version_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo().join("scenarios/paper.toml");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let orchestrator = start(
+        Path::new(BIN),
+        dir.path(),
+        "orchestrator",
+        &[
+            "run",
+            scenario.to_str().unwrap(),
+            "--remote",
+            "--run",
+            "versions",
+            "--listen",
+            &endpoint,
+            "--timeout",
+            "20",
+            "--csv",
+            "r.csv",
+        ],
+    );
+    let participants: Vec<_> = ["plant", "observer", "controller"]
+        .iter()
+        .map(|role| {
+            let mut args = vec![
+                "--run",
+                "versions",
+                "--connect",
+                &endpoint,
+                "--timeout",
+                "20",
+            ];
+            if *role == "plant" {
+                args.extend(["--protocol-version", "99"]);
+            }
+            start(&sibling(BIN, role), dir.path(), role, &args)
+        })
+        .collect();
+    let out = orchestrator.finish();
+    assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("plant speaks protocol version 99"),
+        "{}",
+        out.stderr
+    );
+    let mut participants = participants.into_iter();
+    let plant = participants.next().unwrap().finish();
+    assert_eq!(plant.status.code(), Some(2), "{}", plant.stderr);
+    assert!(listing(dir.path()).is_empty());
+}

@@ -127,8 +127,20 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             quiet,
         } => {
             let prepared = orchestrator::prepare(&scenario)?;
+            // A progress bar on a terminal (indicatif draws nothing when stderr is not one).
+            let bar = indicatif::ProgressBar::new(prepared.scenario.steps());
+            if quiet {
+                bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+            }
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} steps {per_sec} ETA {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let progress = |k: u64| bar.set_position(k);
             let (summary, mode) = if in_process {
-                let summary = orchestrator::run_in_process(&prepared, csv.as_deref(), |_| {})?;
+                let summary = orchestrator::run_in_process(&prepared, csv.as_deref(), progress)?;
                 (summary, "in-process".to_string())
             } else {
                 let participants = if remote {
@@ -139,7 +151,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                         timeout: zenoh.timeout,
                     }
                 };
-                let run = distributed::run(&prepared, &participants, csv.as_deref(), |_| {})?;
+                let run = distributed::run(&prepared, &participants, csv.as_deref(), progress)?;
                 let hosts: Vec<String> = run
                     .hosts
                     .iter()
@@ -147,6 +159,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     .collect();
                 (run.summary, format!("distributed ({})", hosts.join(", ")))
             };
+            bar.finish_and_clear();
             if !quiet {
                 println!(
                     "{}: {} steps of {} s, {mode}, design solved in {:.2} ms",

@@ -70,7 +70,7 @@ fn zerr(e: impl std::fmt::Display) -> RuntimeError {
 }
 
 /// Connection options every participant binary (and the orchestrator) accepts.
-#[derive(Debug, Clone, Default, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct ZenohArgs {
     /// Run id: all keys are scoped under pac/<run>/.
     #[arg(long, default_value = "default")]
@@ -87,6 +87,22 @@ pub struct ZenohArgs {
     /// How long to wait for a peer or a message before giving up, s.
     #[arg(long, default_value_t = 30.0)]
     pub timeout: f64,
+    /// Protocol version to speak (only to test how other versions are refused).
+    #[arg(long, hide = true, default_value_t = PROTOCOL_VERSION)]
+    pub protocol_version: u32,
+}
+
+impl Default for ZenohArgs {
+    fn default() -> Self {
+        ZenohArgs {
+            run: "default".into(),
+            connect: Vec::new(),
+            listen: Vec::new(),
+            zenoh_config: None,
+            timeout: 30.0,
+            protocol_version: PROTOCOL_VERSION,
+        }
+    }
 }
 
 impl ZenohArgs {
@@ -161,6 +177,7 @@ pub struct Link {
     run: String,
     role: Role,
     timeout: Duration,
+    version: u32,
     tx: mpsc::Sender<Incoming>,
     rx: mpsc::Receiver<Incoming>,
     pending: HashMap<String, VecDeque<Vec<u8>>>,
@@ -181,6 +198,7 @@ impl Link {
             run: args.run.clone(),
             role,
             timeout: args.timeout(),
+            version: args.protocol_version,
             tx,
             rx,
             pending: HashMap::new(),
@@ -484,10 +502,11 @@ impl Link {
         let key = keys::instantiate(&self.run, self.role);
         let bytes = self.next(&key, "the orchestrator's instantiation")?;
         let message: pb::Instantiate = wire::decode(&bytes)?;
-        if message.protocol_version != PROTOCOL_VERSION {
+        if message.protocol_version != self.version {
             let error = format!(
-                "{} speaks protocol version {PROTOCOL_VERSION}, the orchestrator {}",
+                "{} speaks protocol version {}, the orchestrator {}",
                 self.role.name(),
+                self.version,
                 message.protocol_version
             );
             self.send_ready(&error)?;
@@ -495,7 +514,7 @@ impl Link {
                 role: "orchestrator",
                 us: self.role.name(),
                 theirs: message.protocol_version,
-                ours: PROTOCOL_VERSION,
+                ours: self.version,
             });
         }
         match Instantiation::from_message(&message) {
@@ -528,7 +547,7 @@ impl Link {
     fn send_ready(&mut self, error: &str) -> Result<(), RuntimeError> {
         let ready = pb::Ready {
             role: self.role as i32,
-            protocol_version: PROTOCOL_VERSION,
+            protocol_version: self.version,
             host: host_name(),
             error: error.to_string(),
         };
