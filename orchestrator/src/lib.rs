@@ -47,7 +47,7 @@ pub enum OrchestratorError {
     },
     #[error("{}: cannot draw the figure: {message}", path.display())]
     Plot { path: PathBuf, message: String },
-    #[error("cannot start {}: {source}", program.display())]
+    #[error("cannot start {}: {source} (the participants are built with `cargo build --release --workspace`; PAC_BIN_DIR overrides where they are looked up)", program.display())]
     Spawn {
         program: PathBuf,
         #[source]
