@@ -79,6 +79,12 @@ enum Command {
         #[arg(long, default_value_t = 21)]
         repetitions: usize,
     },
+    /// Write the wire schema (an encoded protobuf FileDescriptorSet of pac/v1/pac.proto), for
+    /// tools in other languages.
+    Schema {
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
     /// One node of the raw ring (started by `bench`).
     #[command(hide = true)]
     RingNode {
@@ -312,6 +318,8 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             }
             Ok(())
         }
+        Command::Schema { out } => std::fs::write(&out, protocol::wire::DESCRIPTOR_SET)
+            .map_err(|source| OrchestratorError::Output { path: out, source }),
         Command::RingNode {
             index,
             nodes,
