@@ -185,3 +185,87 @@ fn a_participant_of_another_protocol_version_is_refused_by_name() {
     assert_eq!(plant.status.code(), Some(2), "{}", plant.stderr);
     assert!(listing(dir.path()).is_empty());
 }
+
+#[test]
+fn sweep_against_services_gives_the_rows_of_single_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo().join("scenarios/paper.toml");
+    let s = scenario.to_str().unwrap();
+    let hub = format!("tcp/127.0.0.1:{}", free_port());
+    let services: Vec<_> = ["plant", "observer", "controller"]
+        .iter()
+        .enumerate()
+        .map(|(i, role)| {
+            let mut args = vec!["serve".to_string()];
+            if i == 0 {
+                args.extend(["--listen".into(), hub.clone()]);
+            } else {
+                args.extend(["--connect".into(), hub.clone()]);
+                args.extend(["--listen".into(), "tcp/127.0.0.1:0".into()]);
+            }
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            start(&sibling(BIN, role), dir.path(), role, &args)
+        })
+        .collect();
+    let out = run(
+        Path::new(BIN),
+        dir.path(),
+        &[
+            "sweep",
+            s,
+            "--speeds",
+            "150,300",
+            "--gammas",
+            "20,30",
+            "--jobs",
+            "2",
+            "--connect",
+            &hub,
+            "--timeout",
+            "30",
+            "--json",
+            "rows.json",
+        ],
+    );
+    assert!(out.status.success(), "{}", out.stderr);
+    assert_eq!(out.stdout.lines().count(), 5, "{}", out.stdout);
+    let rows: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("rows.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    let text = fs::read_to_string(&scenario).unwrap();
+    for row in rows {
+        let (speed, gamma) = (
+            row["speed_kmh"].as_f64().unwrap(),
+            row["gamma"].as_f64().unwrap(),
+        );
+        let single = text
+            .replacen("speed_kmh = 300.0", &format!("speed_kmh = {speed:?}"), 1)
+            .replacen("gamma = 20.0", &format!("gamma = {gamma:?}"), 1);
+        let name = format!("s{speed}-{gamma}.toml");
+        fs::write(dir.path().join(&name), single).unwrap();
+        let one = run(
+            Path::new(BIN),
+            dir.path(),
+            &[
+                "run",
+                &name,
+                "--in-process",
+                "--quiet",
+                "--summary-json",
+                "one.json",
+            ],
+        );
+        assert!(one.status.success(), "{}", one.stderr);
+        let one: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(dir.path().join("one.json")).unwrap())
+                .unwrap();
+        for key in ["mean", "std", "max", "min", "contact_loss_percent"] {
+            assert_eq!(
+                row["summary"][key], one[key],
+                "{key} at {speed} km/h, gamma {gamma}"
+            );
+        }
+    }
+    drop(services);
+}

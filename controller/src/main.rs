@@ -21,6 +21,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Stay up and host many runs at once, one instance per run id.
+    Serve {
+        #[command(flatten)]
+        zenoh: runtime::ZenohArgs,
+    },
     /// Read a design report (`orchestrator design --json`) and print the law this participant runs.
     Gains { design: PathBuf },
 }
@@ -36,6 +41,19 @@ fn main() -> ExitCode {
                 ExitCode::from(runtime::exit_code(&e))
             }
         },
+        Some(Command::Serve { zenoh }) => {
+            match runtime::serve(
+                &zenoh,
+                protocol::wire::Role::Controller,
+                controller::wire::run,
+            ) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("controller: {e}");
+                    ExitCode::from(runtime::exit_code(&e))
+                }
+            }
+        }
         Some(Command::Gains { design }) => match controller::describe_design_file(&design) {
             Ok(text) => {
                 print!("{text}");

@@ -29,6 +29,9 @@ pub enum Participants {
     Local { bin_dir: PathBuf, timeout: f64 },
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
+    /// Ask running participant services (`plant serve` …) for an instance each; the run id in
+    /// the settings must be unique to this run.
+    Services(ZenohArgs),
 }
 
 /// Outcome of a distributed run.
@@ -188,8 +191,9 @@ pub fn run(
     let mut writer = csv.map(CsvWriter::create).transpose()?;
 
     // The orchestrator's session is up (and its port bound) before any child starts.
+    let services = matches!(participants, Participants::Services(_));
     let (args, local) = match participants {
-        Participants::Remote(args) => (args.clone(), None),
+        Participants::Remote(args) | Participants::Services(args) => (args.clone(), None),
         Participants::Local { bin_dir, timeout } => {
             let run = format!("local-{}-{}", std::process::id(), unique_suffix());
             let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
@@ -220,6 +224,7 @@ pub fn run(
         prepared,
         &gains,
         &args,
+        !services,
         &mut writer,
         &mut progress,
     );
@@ -275,6 +280,7 @@ fn drive(
     prepared: &Prepared,
     gains: &Gains,
     args: &ZenohArgs,
+    wait_alive: bool,
     writer: Rows<'_>,
     progress: &mut impl FnMut(u64),
 ) -> Result<(Summary, Vec<(Role, String)>, f64), RuntimeError> {
@@ -294,8 +300,12 @@ fn drive(
         .iter()
         .map(|r| keys::alive(run, *r))
         .collect();
-    link.wait_tokens(&alive, "the participants' liveliness", timeout)?;
-    link.guard(&alive);
+    // Started or attached participants are waited for; services start an instance per run when
+    // the first Instantiate arrives, so for them the Instantiate loop below is the wait.
+    if wait_alive {
+        link.wait_tokens(&alive, "the participants' liveliness", timeout)?;
+        link.guard(&alive);
+    }
 
     // Instantiate: the design is solved once, here.
     let instantiation = Instantiation {
@@ -350,6 +360,7 @@ fn drive(
         }
     }
     hosts.sort_by_key(|(r, _)| *r as i32);
+    link.guard(&alive);
     // Start until the plant shows it started.
     link.watch_liveliness(&keys::started(run))?;
     let started = std::time::Instant::now();

@@ -8,6 +8,7 @@ pub mod engine;
 pub mod plot;
 pub mod reference;
 pub mod summary;
+pub mod sweep;
 
 use std::path::{Path, PathBuf};
 

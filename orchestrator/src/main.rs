@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use orchestrator::{bench, csv::RunTable, distributed, plot, OrchestratorError};
+use orchestrator::{bench, csv::RunTable, distributed, plot, sweep, OrchestratorError};
 
 #[derive(Parser)]
 #[command(
@@ -41,6 +41,9 @@ enum Command {
         /// Print only errors.
         #[arg(long)]
         quiet: bool,
+        /// Also write the run summary as JSON.
+        #[arg(long, value_name = "FILE")]
+        summary_json: Option<PathBuf>,
     },
     /// Solve the controller and observer LMIs and print the design report.
     Design {
@@ -78,6 +81,25 @@ enum Command {
         /// Repetitions of the timed engine runs and of the design.
         #[arg(long, default_value_t = 21)]
         repetitions: usize,
+    },
+    /// Run a grid of train speeds × observer gammas concurrently against participant services
+    /// (`plant serve`, `observer serve`, `controller serve`) and print a table.
+    Sweep {
+        scenario: PathBuf,
+        /// Train speeds, km/h: `100:350:50` or `120,250`.
+        #[arg(long, default_value = "100:350:50")]
+        speeds: String,
+        /// Observer decay rates: `20` or `10,20,40`.
+        #[arg(long)]
+        gammas: Option<String>,
+        /// Runs at a time.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Also write the rows as JSON.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+        #[command(flatten)]
+        zenoh: runtime::ZenohArgs,
     },
     /// Write the wire schema (an encoded protobuf FileDescriptorSet of pac/v1/pac.proto), for
     /// tools in other languages.
@@ -131,6 +153,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             csv,
             plot: plot_dir,
             quiet,
+            summary_json,
         } => {
             let prepared = orchestrator::prepare(&scenario)?;
             // A progress bar on a terminal (indicatif draws nothing when stderr is not one).
@@ -166,6 +189,12 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 (run.summary, format!("distributed ({})", hosts.join(", ")))
             };
             bar.finish_and_clear();
+            if let Some(path) = &summary_json {
+                write_file(
+                    path,
+                    &serde_json::to_string_pretty(&summary).unwrap_or_default(),
+                )?;
+            }
             if !quiet {
                 println!(
                     "{}: {} steps of {} s, {mode}, design solved in {:.2} ms",
@@ -314,6 +343,35 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 write_file(
                     &path,
                     &serde_json::to_string_pretty(&full).unwrap_or_default(),
+                )?;
+            }
+            Ok(())
+        }
+        Command::Sweep {
+            scenario,
+            speeds,
+            gammas,
+            jobs,
+            json,
+            zenoh,
+        } => {
+            let prepared = orchestrator::prepare(&scenario)?;
+            let grid_error = |message: String| OrchestratorError::Csv {
+                path: scenario.clone(),
+                line: 0,
+                message,
+            };
+            let speeds = sweep::parse_grid(&speeds, "speeds").map_err(grid_error)?;
+            let gammas = match gammas {
+                Some(g) => sweep::parse_grid(&g, "gammas").map_err(grid_error)?,
+                None => vec![prepared.scenario.observer.gamma],
+            };
+            let rows = sweep::run(&prepared, &speeds, &gammas, jobs, &zenoh)?;
+            print!("{}", sweep::table(&rows));
+            if let Some(path) = json {
+                write_file(
+                    &path,
+                    &serde_json::to_string_pretty(&rows).unwrap_or_default(),
                 )?;
             }
             Ok(())

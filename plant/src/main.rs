@@ -22,6 +22,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Stay up and host many runs at once, one instance per run id.
+    Serve {
+        #[command(flatten)]
+        zenoh: runtime::ZenohArgs,
+    },
     /// Print A(k), B, C(k) at the polytope's vertices and the open-loop eigenvalues.
     Model { scenario: PathBuf },
     /// Run the plant alone under a recorded actuator force (CSV `t,u`, u_k held on each step).
@@ -47,6 +52,15 @@ fn main() -> ExitCode {
             }
         };
     };
+    if let Command::Serve { zenoh } = &command {
+        return match runtime::serve(zenoh, protocol::wire::Role::Plant, plant::wire::run) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("plant: {e}");
+                ExitCode::from(runtime::exit_code(&e))
+            }
+        };
+    }
     match tool(command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -58,6 +72,7 @@ fn main() -> ExitCode {
 
 fn tool(command: Command) -> anyhow::Result<()> {
     match command {
+        Command::Serve { .. } => {}
         Command::Model { scenario } => {
             let s = protocol::Scenario::load(&scenario)?;
             print!("{}", tools::describe_model(&s));

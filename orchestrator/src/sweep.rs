@@ -1,0 +1,144 @@
+//! `orchestrator sweep`: a parameter grid (train speed × observer γ) run concurrently against
+//! one set of participant services. Each row is a complete distributed run with its own run id
+//! and its own design, so it equals the single run of that scenario.
+
+use std::sync::{Arc, Mutex};
+
+use protocol::Scenario;
+use runtime::ZenohArgs;
+use serde::Serialize;
+
+use crate::distributed::{self, unique_suffix, Participants};
+use crate::summary::Summary;
+use crate::{OrchestratorError, Prepared};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRow {
+    pub speed_kmh: f64,
+    pub gamma: f64,
+    pub summary: Summary,
+    pub steps_per_s: f64,
+}
+
+/// Parses `a:b:step` (inclusive) or a comma list.
+pub fn parse_grid(text: &str, what: &str) -> Result<Vec<f64>, String> {
+    let bad = |m: &str| format!("--{what} `{text}`: {m}");
+    if let Some((range, step)) = text
+        .rsplit_once(':')
+        .filter(|_| text.matches(':').count() == 2)
+    {
+        let (a, b) = range
+            .split_once(':')
+            .ok_or_else(|| bad("expected a:b:step"))?;
+        let (a, b, step): (f64, f64, f64) = (
+            a.trim().parse().map_err(|_| bad("start is not a number"))?,
+            b.trim().parse().map_err(|_| bad("end is not a number"))?,
+            step.trim()
+                .parse()
+                .map_err(|_| bad("step is not a number"))?,
+        );
+        if !(step > 0.0 && b >= a) || (b - a) / step > 10_000.0 {
+            return Err(bad("need step > 0, end >= start, at most 10 000 values"));
+        }
+        let n = ((b - a) / step + 1e-9).floor() as usize;
+        return Ok((0..=n).map(|i| a + i as f64 * step).collect());
+    }
+    text.split(',')
+        .map(|v| v.trim().parse().map_err(|_| bad("not a number")))
+        .collect()
+}
+
+/// Runs every combination, at most `jobs` at a time, against services reachable through `args`.
+pub fn run(
+    base: &Prepared,
+    speeds: &[f64],
+    gammas: &[f64],
+    jobs: usize,
+    args: &ZenohArgs,
+) -> Result<Vec<SweepRow>, OrchestratorError> {
+    let mut cases = Vec::new();
+    for &speed in speeds {
+        for &gamma in gammas {
+            let mut s: Scenario = base.scenario.clone();
+            s.train.speed_kmh = speed;
+            s.observer.gamma = gamma;
+            s.validate(&base.path)?;
+            let design = design::design(&s).map_err(|source| OrchestratorError::Design {
+                scenario: base.path.clone(),
+                source,
+            })?;
+            cases.push(Prepared {
+                path: base.path.clone(),
+                scenario: s,
+                design,
+            });
+        }
+    }
+    let queue = Arc::new(Mutex::new((0..cases.len()).collect::<Vec<_>>()));
+    let results: Arc<Mutex<Vec<Option<Result<SweepRow, OrchestratorError>>>>> =
+        Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
+    let stamp = unique_suffix();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, cases.len().max(1)) {
+            let (queue, results, cases) = (queue.clone(), results.clone(), &cases);
+            scope.spawn(move || loop {
+                let Some(i) = queue.lock().ok().and_then(|mut q| q.pop()) else {
+                    return;
+                };
+                let case = &cases[i];
+                let a = runtime::run_args(args, &format!("sweep-{stamp}-{i}"));
+                let outcome =
+                    distributed::run(case, &Participants::Services(a), None, |_| {}).map(|r| {
+                        SweepRow {
+                            speed_kmh: case.scenario.train.speed_kmh,
+                            gamma: case.scenario.observer.gamma,
+                            summary: r.summary,
+                            steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
+                        }
+                    });
+                if let Ok(mut r) = results.lock() {
+                    r[i] = Some(outcome);
+                }
+            });
+        }
+    });
+    let results = Arc::try_unwrap(results)
+        .ok()
+        .and_then(|m| m.into_inner().ok())
+        .unwrap_or_default();
+    results
+        .into_iter()
+        .map(|r| {
+            r.unwrap_or_else(|| {
+                Err(OrchestratorError::Csv {
+                    path: base.path.clone(),
+                    line: 0,
+                    message: "a sweep case did not run".into(),
+                })
+            })
+        })
+        .collect()
+}
+
+/// The sweep as a table.
+pub fn table(rows: &[SweepRow]) -> String {
+    let mut s = format!(
+        "{:>9} {:>7} {:>10} {:>9} {:>10} {:>10} {:>7} {:>9}\n",
+        "speed", "gamma", "Fm (N)", "sigma", "max (N)", "min (N)", "loss %", "steps/s"
+    );
+    for r in rows {
+        let m = &r.summary;
+        s.push_str(&format!(
+            "{:>9.1} {:>7.2} {:>10.4} {:>9.4} {:>10.4} {:>10.4} {:>7.2} {:>9.0}\n",
+            r.speed_kmh,
+            r.gamma,
+            m.mean,
+            m.std,
+            m.max,
+            m.min,
+            m.contact_loss_percent,
+            r.steps_per_s
+        ));
+    }
+    s
+}
