@@ -12,7 +12,12 @@
 //! consumer of its outputs has declared theirs (so no step message can be lost to a subscription
 //! still in flight), then answers `Ready`. `Control::START` begins the run.
 
+pub mod process;
 pub mod ring;
+pub mod service;
+
+pub use process::{configure_process, exit_code};
+pub use service::{run_args, serve};
 
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::path::PathBuf;
@@ -678,111 +683,4 @@ pub fn expect_step<M: prost::Message + Default>(
         });
     }
     Ok(m)
-}
-
-/// Process-wide settings every binary applies first: one Zenoh receive worker (RX defaults to
-/// two; on 2-core machines with four processes one worker per process is faster) unless the user
-/// set `ZENOH_RUNTIME`, and logging from `RUST_LOG` (warnings by default).
-pub fn configure_process() {
-    if std::env::var_os("ZENOH_RUNTIME").is_none() {
-        std::env::set_var("ZENOH_RUNTIME", DEFAULT_ZENOH_RUNTIME);
-    }
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
-}
-
-/// The Zenoh runtime threads used unless `ZENOH_RUNTIME` is set.
-pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1))";
-
-/// Exit code for a participant error: 2 for refusals (bad input, version), 1 for a failed run.
-pub fn exit_code(e: &RuntimeError) -> u8 {
-    match e {
-        RuntimeError::Version { .. }
-        | RuntimeError::Refused { .. }
-        | RuntimeError::Config { .. }
-        | RuntimeError::Wire(_) => 2,
-        _ => 1,
-    }
-}
-
-/// Log filter used unless `RUST_LOG` is set. Zenoh logs refused duplicate connections between
-/// gossiping peers, and gossip about sessions of runs that already ended, as errors and
-/// warnings; both are harmless here.
-pub const DEFAULT_LOG_FILTER: &str =
-    "warn,zenoh_transport::unicast::establishment=off,zenoh::net::runtime::orchestrator=error";
-
-/// Liveliness token of a participant service (which hosts runs on demand).
-pub fn service_token(role: Role) -> String {
-    format!(
-        "pac/services/{}/{}-{}",
-        role.name(),
-        host_name(),
-        std::process::id()
-    )
-}
-
-/// The connection settings of one hosted run: connect where the service connects and to the
-/// service itself (whose gossip introduces the run's session to the others), listen on the
-/// service's address at port 0 (the service's own session holds the port).
-pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
-    let listen = if service.listen.is_empty() {
-        vec!["tcp/0.0.0.0:0".to_string()]
-    } else {
-        service
-            .listen
-            .iter()
-            .map(|e| match e.rsplit_once(':') {
-                Some((host, _port)) => format!("{host}:0"),
-                None => e.clone(),
-            })
-            .collect()
-    };
-    let mut connect = service.connect.clone();
-    connect.extend(service.listen.iter().cloned());
-    ZenohArgs {
-        run: run.to_string(),
-        listen,
-        connect,
-        ..service.clone()
-    }
-}
-
-/// `<participant> serve`: stays up and hosts many runs at once, one participant instance (with
-/// its own session) per run id, started when the run's first Instantiate arrives - like FMU
-/// instantiation. Runs until the process is stopped.
-pub fn serve(
-    args: &ZenohArgs,
-    role: Role,
-    participant: fn(&ZenohArgs) -> Result<(), RuntimeError>,
-) -> Result<(), RuntimeError> {
-    let mut link = Link::open(args, role)?;
-    link.subscribe(&format!("pac/*/{}/instantiate", role.name()))?;
-    link.declare_token(&service_token(role))?;
-    let mut hosted = HashSet::new();
-    loop {
-        let item = link
-            .rx
-            .recv()
-            .map_err(|_| RuntimeError::Zenoh("session closed".into()))?;
-        let Incoming::Data { key, .. } = item else {
-            continue;
-        };
-        let Some(run) = key.strip_prefix("pac/").and_then(|k| k.split('/').next()) else {
-            continue;
-        };
-        if !key.ends_with("/instantiate") || !hosted.insert(run.to_string()) {
-            continue;
-        }
-        let run_args = run_args(args, run);
-        tracing::info!("{} hosts run {run}", role.name());
-        std::thread::spawn(move || {
-            if let Err(e) = participant(&run_args) {
-                tracing::warn!("{} in run {}: {e}", role.name(), run_args.run);
-            }
-        });
-    }
 }

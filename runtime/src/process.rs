@@ -1,0 +1,38 @@
+//! Process-wide settings and exit codes of the binaries.
+
+use crate::RuntimeError;
+
+/// Process-wide settings every binary applies first: one Zenoh receive worker (RX defaults to
+/// two; on 2-core machines with four processes one worker per process is faster) unless the user
+/// set `ZENOH_RUNTIME`, and logging from `RUST_LOG` (warnings by default).
+pub fn configure_process() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        std::env::set_var("ZENOH_RUNTIME", DEFAULT_ZENOH_RUNTIME);
+    }
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// The Zenoh runtime threads used unless `ZENOH_RUNTIME` is set.
+pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1))";
+
+/// Exit code for a participant error: 2 for refusals (bad input, version), 1 for a failed run.
+pub fn exit_code(e: &RuntimeError) -> u8 {
+    match e {
+        RuntimeError::Version { .. }
+        | RuntimeError::Refused { .. }
+        | RuntimeError::Config { .. }
+        | RuntimeError::Wire(_) => 2,
+        _ => 1,
+    }
+}
+
+/// Log filter used unless `RUST_LOG` is set. Zenoh logs refused duplicate connections between
+/// gossiping peers, and gossip about sessions of runs that already ended, as errors and
+/// warnings; both are harmless here.
+pub const DEFAULT_LOG_FILTER: &str =
+    "warn,zenoh_transport::unicast::establishment=off,zenoh::net::runtime::orchestrator=error";
