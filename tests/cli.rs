@@ -54,7 +54,13 @@ fn in_process_run_writes_the_documented_csv() {
     );
     assert!(again.status.success());
     assert_eq!(text, fs::read_to_string(dir.path().join("b.csv")).unwrap());
-    assert_eq!(listing(dir.path()), vec!["a.csv", "b.csv"]);
+    // Every run is recorded (MCAP) unless told not to.
+    assert_eq!(listing(dir.path()), vec!["a.csv", "b.csv", "recordings"]);
+    let recordings = listing(&dir.path().join("recordings"));
+    assert_eq!(recordings.len(), 2, "{recordings:?}");
+    assert!(recordings
+        .iter()
+        .all(|r| r.starts_with("paper-") && r.ends_with(".mcap")));
 }
 
 /// Each invalid scenario: exit 2, a message naming the file and the key, and nothing written.

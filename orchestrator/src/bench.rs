@@ -146,7 +146,7 @@ pub fn distributed(prepared: &Prepared, timeout: f64) -> Result<f64, Orchestrato
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
     };
-    let run = crate::distributed::run(prepared, &participants, None, |_| {})?;
+    let run = crate::distributed::run(prepared, &participants, None, None, |_| {})?;
     Ok(prepared.scenario.steps() as f64 / run.stepping_seconds)
 }
 

@@ -19,6 +19,7 @@ use runtime::{expect_step, Link, RuntimeError, ZenohArgs};
 
 use crate::csv::CsvWriter;
 use crate::engine::{Gains, Sample};
+use crate::record::Recorder;
 use crate::summary::{Summary, SummaryBuilder};
 use crate::{OrchestratorError, Prepared};
 
@@ -184,6 +185,7 @@ pub fn run(
     prepared: &Prepared,
     participants: &Participants,
     csv: Option<&Path>,
+    mut recorder: Option<&mut Recorder>,
     mut progress: impl FnMut(u64),
 ) -> Result<DistributedRun, OrchestratorError> {
     let scenario = &prepared.scenario;
@@ -226,6 +228,7 @@ pub fn run(
         &args,
         !services,
         &mut writer,
+        &mut recorder,
         &mut progress,
     );
     match result {
@@ -282,6 +285,7 @@ fn drive(
     args: &ZenohArgs,
     wait_alive: bool,
     writer: Rows<'_>,
+    recorder: &mut Option<&mut Recorder>,
     progress: &mut impl FnMut(u64),
 ) -> Result<(Summary, Vec<(Role, String)>, f64), RuntimeError> {
     let scenario = &prepared.scenario;
@@ -318,6 +322,15 @@ fn drive(
         observer_substeps: gains.observer_substeps,
     };
     let message = wire::encode(&instantiation.to_message());
+    let mut record = |topic: &str, step: u64, bytes: &[u8]| -> Result<(), RuntimeError> {
+        match recorder.as_mut() {
+            Some(r) => r
+                .message(topic, step, bytes)
+                .map_err(|e| RuntimeError::Zenoh(e.to_string())),
+            None => Ok(()),
+        }
+    };
+    record("/instantiate", 0, &message)?;
     link.declare_token(&keys::subscribed(run, Role::Orchestrator))?;
     // Instantiate until every participant answered; a lost message is simply sent again.
     let mut hosts = Vec::new();
@@ -340,6 +353,7 @@ fn drive(
             let Some(bytes) = link.try_next(&keys::ready(run, role))? else {
                 continue;
             };
+            record("/ready", 0, &bytes)?;
             let ready: pb::Ready = wire::decode(&bytes)?;
             if ready.protocol_version != PROTOCOL_VERSION {
                 return Err(RuntimeError::Version {
@@ -365,6 +379,14 @@ fn drive(
     link.watch_liveliness(&keys::started(run))?;
     let started = std::time::Instant::now();
     let deadline = started + timeout;
+    record(
+        "/control",
+        0,
+        &wire::encode(&pb::Control {
+            command: pb::control::Command::Start as i32,
+            reason: String::new(),
+        }),
+    )?;
     loop {
         link.control(pb::control::Command::Start, "")?;
         match link.wait_tokens(&[keys::started(run)], "the plant's start", RETRY) {
@@ -382,30 +404,33 @@ fn drive(
     let mut summary = SummaryBuilder::new(scenario);
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {
-        let bytes = link.next(&outputs[0], "the plant's outputs")?;
+        let p_bytes = link.next(&outputs[0], "the plant's outputs")?;
         let p: pb::PlantOutput = expect_step(
-            &bytes,
+            &p_bytes,
             Role::Plant,
             &outputs[0],
             k,
             |m: &pb::PlantOutput| m.step,
         )?;
-        let bytes = link.next(&outputs[1], "the observer's outputs")?;
+        let o_bytes = link.next(&outputs[1], "the observer's outputs")?;
         let o: pb::ObserverOutput = expect_step(
-            &bytes,
+            &o_bytes,
             Role::Observer,
             &outputs[1],
             k,
             |m: &pb::ObserverOutput| m.step,
         )?;
-        let bytes = link.next(&outputs[2], "the controller's outputs")?;
+        let c_bytes = link.next(&outputs[2], "the controller's outputs")?;
         let c: pb::ControllerOutput = expect_step(
-            &bytes,
+            &c_bytes,
             Role::Controller,
             &outputs[2],
             k,
             |m: &pb::ControllerOutput| m.step,
         )?;
+        record("/plant/out", k, &p_bytes)?;
+        record("/observer/out", k, &o_bytes)?;
+        record("/controller/out", k, &c_bytes)?;
         let sample = Sample {
             step: k,
             t: k as f64 * h,

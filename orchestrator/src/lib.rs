@@ -6,6 +6,7 @@ pub mod csv;
 pub mod distributed;
 pub mod engine;
 pub mod plot;
+pub mod record;
 pub mod reference;
 pub mod summary;
 pub mod sweep;
@@ -96,8 +97,10 @@ pub fn prepare(path: &Path) -> Result<Prepared, OrchestratorError> {
 pub fn run_in_process(
     prepared: &Prepared,
     csv: Option<&Path>,
+    mut recorder: Option<&mut record::Recorder>,
     mut progress: impl FnMut(u64),
 ) -> Result<Summary, OrchestratorError> {
+    let h = prepared.scenario.simulation.step;
     let gains = Gains::of(&prepared.design, &prepared.scenario);
     let mut engine = Engine::new(&prepared.scenario, &gains)?;
     let mut writer = csv.map(csv::CsvWriter::create).transpose()?;
@@ -108,6 +111,13 @@ pub fn run_in_process(
         if let (Some(w), None) = (writer.as_mut(), &write_error) {
             if let Err(e) = w.write(sample) {
                 write_error = Some(e);
+            }
+        }
+        if let (Some(r), None) = (recorder.as_mut(), &write_error) {
+            for (topic, bytes) in record::step_messages(sample, h) {
+                if let Err(e) = r.message(topic, sample.step, &bytes) {
+                    write_error = Some(e);
+                }
             }
         }
         if sample.step % 1024 == 0 {

@@ -44,7 +44,15 @@ enum Command {
         /// Also write the run summary as JSON.
         #[arg(long, value_name = "FILE")]
         summary_json: Option<PathBuf>,
+        /// Record to this MCAP file (default recordings/<scenario>-<UTC time>.mcap).
+        #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
+        record: Option<PathBuf>,
+        /// Do not record.
+        #[arg(long)]
+        no_record: bool,
     },
+    /// Print a recording's channels, message counts, time range and metadata.
+    Inspect { recording: PathBuf },
     /// Solve the controller and observer LMIs and print the design report.
     Design {
         scenario: PathBuf,
@@ -154,8 +162,35 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             plot: plot_dir,
             quiet,
             summary_json,
+            record,
+            no_record,
         } => {
             let prepared = orchestrator::prepare(&scenario)?;
+            let mode = if in_process {
+                "in-process"
+            } else {
+                "distributed"
+            };
+            let mut recorder = if no_record {
+                None
+            } else {
+                let path = record.unwrap_or_else(|| orchestrator::record::default_path(&scenario));
+                let report = design::DesignReport::new(
+                    &scenario.display().to_string(),
+                    &prepared.scenario,
+                    &prepared.design,
+                );
+                Some(orchestrator::record::Recorder::create(
+                    &path,
+                    &orchestrator::record::RecordingInfo {
+                        scenario_file: &scenario,
+                        scenario_toml: prepared.scenario.to_toml_string(),
+                        design_json: report.to_json(),
+                        mode,
+                        step: prepared.scenario.simulation.step,
+                    },
+                )?)
+            };
             // A progress bar on a terminal (indicatif draws nothing when stderr is not one).
             let bar = indicatif::ProgressBar::new(prepared.scenario.steps());
             if quiet {
@@ -169,7 +204,12 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             );
             let progress = |k: u64| bar.set_position(k);
             let (summary, mode) = if in_process {
-                let summary = orchestrator::run_in_process(&prepared, csv.as_deref(), progress)?;
+                let summary = orchestrator::run_in_process(
+                    &prepared,
+                    csv.as_deref(),
+                    recorder.as_mut(),
+                    progress,
+                )?;
                 (summary, "in-process".to_string())
             } else {
                 let participants = if remote {
@@ -180,7 +220,21 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                         timeout: zenoh.timeout,
                     }
                 };
-                let run = distributed::run(&prepared, &participants, csv.as_deref(), progress)?;
+                let run = distributed::run(
+                    &prepared,
+                    &participants,
+                    csv.as_deref(),
+                    recorder.as_mut(),
+                    progress,
+                )?;
+                if let Some(r) = recorder.as_mut() {
+                    let hosts: Vec<(String, String)> = run
+                        .hosts
+                        .iter()
+                        .map(|(role, host)| (role.name().to_string(), host.clone()))
+                        .collect();
+                    r.hosts(&hosts)?;
+                }
                 let hosts: Vec<String> = run
                     .hosts
                     .iter()
@@ -189,6 +243,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 (run.summary, format!("distributed ({})", hosts.join(", ")))
             };
             bar.finish_and_clear();
+            let recorded = recorder.map(|r| r.finish()).transpose()?;
             if let Some(path) = &summary_json {
                 write_file(
                     path,
@@ -204,6 +259,9 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     prepared.design.solve_ms
                 );
                 print!("{}", summary.to_text());
+                if let Some(path) = &recorded {
+                    println!("recording: {}", path.display());
+                }
             }
             if let (Some(dir), Some(csv)) = (plot_dir.as_ref(), csv.as_ref()) {
                 let table = RunTable::read(csv)?;
@@ -374,6 +432,10 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     &serde_json::to_string_pretty(&rows).unwrap_or_default(),
                 )?;
             }
+            Ok(())
+        }
+        Command::Inspect { recording } => {
+            print!("{}", orchestrator::record::inspect(&recording)?);
             Ok(())
         }
         Command::Schema { out } => std::fs::write(&out, protocol::wire::DESCRIPTOR_SET)

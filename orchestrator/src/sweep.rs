@@ -88,14 +88,14 @@ pub fn run(
                 let case = &cases[i];
                 let a = runtime::run_args(args, &format!("sweep-{stamp}-{i}"));
                 let outcome =
-                    distributed::run(case, &Participants::Services(a), None, |_| {}).map(|r| {
-                        SweepRow {
+                    distributed::run(case, &Participants::Services(a), None, None, |_| {}).map(
+                        |r| SweepRow {
                             speed_kmh: case.scenario.train.speed_kmh,
                             gamma: case.scenario.observer.gamma,
                             summary: r.summary,
                             steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
-                        }
-                    });
+                        },
+                    );
                 if let Ok(mut r) = results.lock() {
                     r[i] = Some(outcome);
                 }

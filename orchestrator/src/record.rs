@@ -1,0 +1,347 @@
+//! MCAP recordings: every message of a run, verbatim (its protobuf bytes), one channel per
+//! topic, the schema as a protobuf FileDescriptorSet. `log_time` is simulation time in ns
+//! (k·h from the integer step), `publish_time` wall-clock ns. Chunked and zstd-compressed; the
+//! scenario, the design report, the build and the participants' hosts are metadata records, the
+//! scenario file an attachment.
+//!
+//! Crash safety: chunks are small (32 KiB of messages), so a killed writer loses at most the
+//! open chunk; a finished file has its summary and indexes.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use protocol::wire::DESCRIPTOR_SET;
+
+use crate::OrchestratorError;
+
+/// Topics and their protobuf message types.
+pub const TOPICS: [(&str, &str); 6] = [
+    ("/plant/out", "pac.v1.PlantOutput"),
+    ("/observer/out", "pac.v1.ObserverOutput"),
+    ("/controller/out", "pac.v1.ControllerOutput"),
+    ("/instantiate", "pac.v1.Instantiate"),
+    ("/ready", "pac.v1.Ready"),
+    ("/control", "pac.v1.Control"),
+];
+
+/// The per-step channels (the same bytes in-process and distributed).
+pub const STEP_TOPICS: [&str; 3] = ["/plant/out", "/observer/out", "/controller/out"];
+
+/// Uncompressed bytes per chunk: the bound on what a killed writer loses.
+pub const CHUNK_BYTES: u64 = 32 * 1024;
+
+/// What a recording says about its run besides the messages.
+pub struct RecordingInfo<'a> {
+    pub scenario_file: &'a Path,
+    pub scenario_toml: String,
+    pub design_json: String,
+    pub mode: &'a str,
+    pub step: f64,
+}
+
+pub struct Recorder {
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: HashMap<&'static str, u16>,
+    sequence: u32,
+    step_ns: u64,
+    path: PathBuf,
+}
+
+fn mcap_error(path: &Path, e: mcap::McapError) -> OrchestratorError {
+    OrchestratorError::Output {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e.to_string()),
+    }
+}
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// `recordings/<scenario>-<UTC timestamp>.mcap`, with `-2`, `-3`, … when runs start within
+/// the same second.
+pub fn default_path(scenario: &Path) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let stem = format!("{}-{}", crate::scenario_name(scenario), utc_stamp(secs));
+    let dir = PathBuf::from("recordings");
+    (1..)
+        .map(|i| match i {
+            1 => dir.join(format!("{stem}.mcap")),
+            n => dir.join(format!("{stem}-{n}.mcap")),
+        })
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| dir.join(format!("{stem}.mcap")))
+}
+
+/// `YYYYMMDDTHHMMSSZ` for seconds since the epoch (proleptic Gregorian calendar).
+pub fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        (rem % 3600) / 60,
+        rem % 60
+    )
+}
+
+impl Recorder {
+    pub fn create(path: &Path, info: &RecordingInfo<'_>) -> Result<Recorder, OrchestratorError> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| OrchestratorError::Output {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        }
+        let file = File::create(path).map_err(|source| OrchestratorError::Output {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let e = |err| mcap_error(path, err);
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(CHUNK_BYTES))
+            .profile("")
+            .library(format!(
+                "pac-cosim orchestrator {}",
+                env!("CARGO_PKG_VERSION")
+            ))
+            .create(BufWriter::new(file))
+            .map_err(e)?;
+        let mut channels = HashMap::new();
+        for (topic, message) in TOPICS {
+            let schema = writer
+                .add_schema(message, "protobuf", DESCRIPTOR_SET)
+                .map_err(e)?;
+            let channel = writer
+                .add_channel(schema, topic, "protobuf", &BTreeMap::new())
+                .map_err(e)?;
+            channels.insert(topic, channel);
+        }
+        let meta = |name: &str, pairs: &[(&str, String)]| mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: pairs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.clone()))
+                .collect(),
+        };
+        writer
+            .write_metadata(&meta("scenario", &[("toml", info.scenario_toml.clone())]))
+            .map_err(e)?;
+        writer
+            .write_metadata(&meta("design", &[("json", info.design_json.clone())]))
+            .map_err(e)?;
+        writer
+            .write_metadata(&meta(
+                "build",
+                &[
+                    ("version", env!("CARGO_PKG_VERSION").to_string()),
+                    (
+                        "git_commit",
+                        option_env!("PAC_GIT_COMMIT")
+                            .unwrap_or("unknown")
+                            .to_string(),
+                    ),
+                    (
+                        "protocol_version",
+                        protocol::wire::PROTOCOL_VERSION.to_string(),
+                    ),
+                    ("mode", info.mode.to_string()),
+                ],
+            ))
+            .map_err(e)?;
+        if let Ok(data) = std::fs::read(info.scenario_file) {
+            writer
+                .attach(&mcap::Attachment {
+                    log_time: 0,
+                    create_time: now_ns(),
+                    name: info
+                        .scenario_file
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| "scenario.toml".into()),
+                    media_type: "application/toml".into(),
+                    data: data.into(),
+                })
+                .map_err(e)?;
+        }
+        Ok(Recorder {
+            writer,
+            channels,
+            sequence: 0,
+            step_ns: (info.step * 1e9).round() as u64,
+            path: path.to_path_buf(),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Records one message of step `step` on `topic`.
+    pub fn message(
+        &mut self,
+        topic: &str,
+        step: u64,
+        bytes: &[u8],
+    ) -> Result<(), OrchestratorError> {
+        let Some(&channel_id) = self.channels.get(topic) else {
+            return Err(mcap_error(
+                &self.path,
+                mcap::McapError::UnknownChannel(0, 0),
+            ));
+        };
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: step * self.step_ns,
+            publish_time: now_ns(),
+        };
+        self.writer
+            .write_to_known_channel(&header, bytes)
+            .map_err(|e| mcap_error(&self.path, e))
+    }
+
+    /// Records the participants' hosts.
+    pub fn hosts(&mut self, hosts: &[(String, String)]) -> Result<(), OrchestratorError> {
+        let m = mcap::records::Metadata {
+            name: "participants".into(),
+            metadata: hosts.iter().cloned().collect(),
+        };
+        self.writer
+            .write_metadata(&m)
+            .map_err(|e| mcap_error(&self.path, e))
+    }
+
+    /// Writes the summary and indexes: the file is complete.
+    pub fn finish(mut self) -> Result<PathBuf, OrchestratorError> {
+        self.writer
+            .finish()
+            .map_err(|e| mcap_error(&self.path, e))?;
+        Ok(self.path)
+    }
+}
+
+/// The step messages of a sample, encoded exactly as the participants encode them.
+pub fn step_messages(s: &crate::engine::Sample, h: f64) -> [(&'static str, Vec<u8>); 3] {
+    use protocol::wire::{encode, pb};
+    let t = s.step as f64 * h;
+    [
+        (
+            "/plant/out",
+            encode(&pb::PlantOutput {
+                step: s.step,
+                t,
+                position: s.s,
+                stiffness: s.k,
+                force: s.y,
+                state: s.z.to_vec(),
+            }),
+        ),
+        (
+            "/observer/out",
+            encode(&pb::ObserverOutput {
+                step: s.step,
+                t,
+                estimate: s.zhat.to_vec(),
+            }),
+        ),
+        (
+            "/controller/out",
+            encode(&pb::ControllerOutput {
+                step: s.step,
+                t,
+                actuation: s.u,
+                integral: s.w,
+            }),
+        ),
+    ]
+}
+
+/// `orchestrator inspect`: channels, counts, time range and metadata of a recording.
+pub fn inspect(path: &Path) -> Result<String, OrchestratorError> {
+    let bytes = std::fs::read(path).map_err(|source| OrchestratorError::Input {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let bad = |message: String| OrchestratorError::Csv {
+        path: path.to_path_buf(),
+        line: 0,
+        message,
+    };
+    let mut counts: BTreeMap<String, (u64, u64, u64)> = BTreeMap::new();
+    let mut read_error = None;
+    for m in mcap::MessageStream::new(&bytes).map_err(|e| bad(e.to_string()))? {
+        match m {
+            Ok(m) => {
+                let e = counts
+                    .entry(m.channel.topic.clone())
+                    .or_insert((0, u64::MAX, 0));
+                e.0 += 1;
+                e.1 = e.1.min(m.log_time);
+                e.2 = e.2.max(m.log_time);
+            }
+            Err(e) => {
+                // A truncated file (a killed writer): report what is readable.
+                read_error = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    let mut s = format!("{}\n", path.display());
+    for (topic, (n, lo, hi)) in &counts {
+        s.push_str(&format!(
+            "  {topic:<18} {n:>8} messages  t = {:.3} .. {:.3} s\n",
+            *lo as f64 * 1e-9,
+            *hi as f64 * 1e-9
+        ));
+    }
+    match mcap::Summary::read(&bytes) {
+        Ok(Some(summary)) => {
+            for index in &summary.metadata_indexes {
+                if let Ok(m) = mcap::read::metadata(&bytes, index) {
+                    let keys: Vec<&str> = m.metadata.keys().map(String::as_str).collect();
+                    s.push_str(&format!("  metadata {:<12} {}\n", m.name, keys.join(", ")));
+                }
+            }
+            s.push_str(&format!(
+                "  attachments {}\n  complete, indexed\n",
+                summary.attachment_indexes.len()
+            ));
+        }
+        _ => s.push_str("  no summary: the writer did not finish (crash or kill)\n"),
+    }
+    if let Some(e) = read_error {
+        s.push_str(&format!("  stopped reading at: {e}\n"));
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn utc_stamps() {
+        assert_eq!(super::utc_stamp(0), "19700101T000000Z");
+        assert_eq!(super::utc_stamp(1_781_322_225), "20260613T034345Z");
+        assert_eq!(super::utc_stamp(951_782_400), "20000229T000000Z");
+    }
+}

@@ -1,0 +1,130 @@
+//! Recordings: every run is an MCAP file that independent readers decode; distributed and
+//! in-process recordings of a scenario hold the same step messages, byte for byte.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use common::{repo, run};
+
+const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
+
+/// topic -> (log_time, data) in file order, read with the mcap crate.
+fn messages(path: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+    let bytes = fs::read(path).unwrap();
+    let mut out: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        out.entry(m.channel.topic.clone())
+            .or_default()
+            .push((m.log_time, m.data.into_owned()));
+    }
+    out
+}
+
+#[test]
+fn distributed_and_in_process_recordings_hold_the_same_step_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = repo().join("scenarios/paper.toml");
+    let s = s.to_str().unwrap();
+    let a = run(
+        Path::new(BIN),
+        dir.path(),
+        &["run", s, "--record", "d.mcap", "--quiet"],
+    );
+    assert!(a.status.success(), "{}", a.stderr);
+    let b = run(
+        Path::new(BIN),
+        dir.path(),
+        &["run", s, "--in-process", "--record", "i.mcap", "--quiet"],
+    );
+    assert!(b.status.success(), "{}", b.stderr);
+    let (d, i) = (
+        messages(&dir.path().join("d.mcap")),
+        messages(&dir.path().join("i.mcap")),
+    );
+    for topic in ["/plant/out", "/observer/out", "/controller/out"] {
+        assert_eq!(d[topic].len(), 5001, "{topic}");
+        assert!(
+            d[topic] == i[topic],
+            "{topic} differs between distributed and in-process"
+        );
+        // log_time is k·h in ns.
+        assert!(d[topic]
+            .iter()
+            .enumerate()
+            .all(|(k, (t, _))| *t == k as u64 * 1_000_000));
+    }
+    assert_eq!(d["/ready"].len(), 3);
+    let inspect = run(Path::new(BIN), dir.path(), &["inspect", "d.mcap"]);
+    assert!(inspect.status.success());
+    assert!(
+        inspect.stdout.contains("complete, indexed"),
+        "{}",
+        inspect.stdout
+    );
+    assert!(
+        inspect.stdout.contains("metadata design"),
+        "{}",
+        inspect.stdout
+    );
+}
+
+fn python() -> PathBuf {
+    let p = std::env::var_os("PAC_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/py/bin/python"));
+    assert!(
+        p.exists(),
+        "{} is missing: run scripts/install-deps",
+        p.display()
+    );
+    p
+}
+
+#[test]
+fn the_python_mcap_reader_decodes_every_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = repo().join("scenarios/paper-200kmh.toml");
+    let out = run(
+        Path::new(BIN),
+        dir.path(),
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--record",
+            "r.mcap",
+            "--csv",
+            "r.csv",
+            "--quiet",
+        ],
+    );
+    assert!(out.status.success(), "{}", out.stderr);
+    let script = repo().join("tests/python/read_recording.py");
+    let py = run(&python(), dir.path(), &[script.to_str().unwrap(), "r.mcap"]);
+    assert!(py.status.success(), "{}{}", py.stdout, py.stderr);
+    let report: serde_json::Value = serde_json::from_str(&py.stdout).unwrap();
+    for topic in ["/plant/out", "/observer/out", "/controller/out"] {
+        assert_eq!(report["counts"][topic], 5001, "{topic}: {report}");
+    }
+    assert!(report["metadata"]["design"]["json"]
+        .as_str()
+        .unwrap()
+        .contains("\"K\""));
+    // The decoded contact force equals the run table's.
+    let csv = fs::read_to_string(dir.path().join("r.csv")).unwrap();
+    let ys: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect();
+    let decoded: Vec<f64> = report["force"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(decoded, ys);
+}
