@@ -9,6 +9,21 @@ use common::{free_port, listing, repo, run, sibling, start};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
 
+/// An aborted run leaves no CSV, only its recording, finished and indexed.
+fn only_a_complete_recording(dir: &Path) {
+    assert_eq!(listing(dir), vec!["recordings"], "{:?}", listing(dir));
+    let files = listing(&dir.join("recordings"));
+    assert_eq!(files.len(), 1, "{files:?}");
+    let file = dir.join("recordings").join(&files[0]);
+    let inspect = run(Path::new(BIN), dir, &["inspect", file.to_str().unwrap()]);
+    assert!(inspect.status.success(), "{}", inspect.stderr);
+    assert!(
+        inspect.stdout.contains("complete, indexed"),
+        "{}",
+        inspect.stdout
+    );
+}
+
 fn shipped_scenarios() -> Vec<std::path::PathBuf> {
     let mut v: Vec<_> = fs::read_dir(repo().join("scenarios"))
         .unwrap()
@@ -21,6 +36,7 @@ fn shipped_scenarios() -> Vec<std::path::PathBuf> {
 
 #[test]
 fn distributed_csv_equals_in_process_for_every_shipped_scenario() {
+    let _serial = common::one_at_a_time();
     let scenarios = shipped_scenarios();
     assert!(scenarios.len() >= 2);
     for scenario in scenarios {
@@ -45,13 +61,20 @@ fn distributed_csv_equals_in_process_for_every_shipped_scenario() {
             "{s}: distributed CSV differs from the in-process one"
         );
         // Same summary lines too.
-        let summary = |t: &str| t.lines().skip(1).map(str::to_string).collect::<Vec<_>>();
+        let summary = |t: &str| {
+            t.lines()
+                .skip(1)
+                .filter(|l| !l.starts_with("recording:"))
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        };
         assert_eq!(summary(&local.stdout), summary(&dist.stdout));
     }
 }
 
 #[test]
 fn remote_mode_attaches_to_participants_started_by_hand() {
+    let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo().join("scenarios/paper-200kmh.toml");
     let s = scenario.to_str().unwrap();
@@ -95,6 +118,7 @@ fn remote_mode_attaches_to_participants_started_by_hand() {
 
 #[test]
 fn remote_mode_names_the_missing_participant_and_writes_nothing() {
+    let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo().join("scenarios/paper.toml");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -130,11 +154,12 @@ fn remote_mode_names_the_missing_participant_and_writes_nothing() {
     let out = orchestrator.finish();
     assert_eq!(out.status.code(), Some(1), "{}", out.stderr);
     assert!(out.stderr.contains("missing: controller"), "{}", out.stderr);
-    assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
+    only_a_complete_recording(dir.path());
 }
 
 #[test]
 fn a_participant_of_another_protocol_version_is_refused_by_name() {
+    let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo().join("scenarios/paper.toml");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -183,11 +208,12 @@ fn a_participant_of_another_protocol_version_is_refused_by_name() {
     let mut participants = participants.into_iter();
     let plant = participants.next().unwrap().finish();
     assert_eq!(plant.status.code(), Some(2), "{}", plant.stderr);
-    assert!(listing(dir.path()).is_empty());
+    only_a_complete_recording(dir.path());
 }
 
 #[test]
 fn sweep_against_services_gives_the_rows_of_single_runs() {
+    let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo().join("scenarios/paper.toml");
     let s = scenario.to_str().unwrap();

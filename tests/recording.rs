@@ -26,6 +26,7 @@ fn messages(path: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
 
 #[test]
 fn distributed_and_in_process_recordings_hold_the_same_step_messages() {
+    let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let s = repo().join("scenarios/paper.toml");
     let s = s.to_str().unwrap();
@@ -86,6 +87,7 @@ fn python() -> PathBuf {
 
 #[test]
 fn the_python_mcap_reader_decodes_every_message() {
+    let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let s = repo().join("scenarios/paper-200kmh.toml");
     let out = run(

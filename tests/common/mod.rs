@@ -107,3 +107,10 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// Serialises the tests of one binary that start several processes: on a 2-core machine,
+/// parallel distributed runs only compete for the cores and stretch every timeout.
+pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
