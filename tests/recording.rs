@@ -130,3 +130,52 @@ fn the_python_mcap_reader_decodes_every_message() {
         .collect();
     assert_eq!(decoded, ys);
 }
+
+#[test]
+fn a_killed_orchestrator_leaves_every_message_but_the_open_chunk() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let s = repo().join("scenarios/paper.toml");
+    let long = fs::read_to_string(&s)
+        .unwrap()
+        .replacen("duration = 5.0", "duration = 20.0", 1);
+    fs::write(dir.path().join("long.toml"), long).unwrap();
+    let kill_at = 9216u64;
+    let out = run(
+        Path::new(BIN),
+        dir.path(),
+        &[
+            "run",
+            "long.toml",
+            "--in-process",
+            "--record",
+            "k.mcap",
+            "--quiet",
+            "--kill-self-at-step",
+            &kill_at.to_string(),
+        ],
+    );
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(9), "the run must die by SIGKILL");
+    let script = repo().join("tests/python/read_truncated.py");
+    let py = run(&python(), dir.path(), &[script.to_str().unwrap(), "k.mcap"]);
+    assert!(py.status.success(), "{}{}", py.stdout, py.stderr);
+    let report: serde_json::Value = serde_json::from_str(&py.stdout).unwrap();
+    // Messages of steps 0..=kill_at were handed to the writer; only the open chunk (32 KiB of
+    // uncompressed messages, about 600 of ~55 bytes) may be missing.
+    for topic in ["/plant/out", "/observer/out", "/controller/out"] {
+        let n = report["counts"][topic].as_u64().unwrap_or(0);
+        assert!(n <= kill_at + 1, "{topic}: {n}");
+        assert!(
+            n + 700 >= kill_at,
+            "{topic}: only {n} of {kill_at} steps recovered: {report}"
+        );
+    }
+    let inspect = run(Path::new(BIN), dir.path(), &["inspect", "k.mcap"]);
+    assert!(inspect.status.success(), "{}", inspect.stderr);
+    assert!(
+        inspect.stdout.contains("writer did not finish"),
+        "{}",
+        inspect.stdout
+    );
+}

@@ -44,6 +44,9 @@ enum Command {
         /// Also write the run summary as JSON.
         #[arg(long, value_name = "FILE")]
         summary_json: Option<PathBuf>,
+        /// Fault injection for tests: SIGKILL this process once the run passes this step.
+        #[arg(long, hide = true, value_name = "STEP")]
+        kill_self_at_step: Option<u64>,
         /// Record to this MCAP file (default recordings/<scenario>-<UTC time>.mcap).
         #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
         record: Option<PathBuf>,
@@ -164,6 +167,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             summary_json,
             record,
             no_record,
+            kill_self_at_step,
         } => {
             let prepared = orchestrator::prepare(&scenario)?;
             let mode = if in_process {
@@ -202,7 +206,16 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
-            let progress = |k: u64| bar.set_position(k);
+            let progress = |k: u64| {
+                bar.set_position(k);
+                if kill_self_at_step.is_some_and(|at| k >= at) {
+                    // SAFETY: raise(3) on this process; SIGKILL cannot be caught, so nothing
+                    // after this runs: exactly the crash the recording must survive.
+                    unsafe {
+                        libc::raise(libc::SIGKILL);
+                    }
+                }
+            };
             let (summary, mode) = if in_process {
                 let summary = orchestrator::run_in_process(
                     &prepared,

@@ -9,7 +9,6 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use protocol::wire::DESCRIPTOR_SET;
@@ -42,7 +41,9 @@ pub struct RecordingInfo<'a> {
 }
 
 pub struct Recorder {
-    writer: mcap::Writer<BufWriter<File>>,
+    // Unbuffered on purpose: the writer already gathers a chunk in memory and writes it whole,
+    // so the file holds every finished chunk at all times (a BufWriter could hold one back).
+    writer: mcap::Writer<File>,
     channels: HashMap<&'static str, u16>,
     sequence: u32,
     step_ns: u64,
@@ -124,7 +125,7 @@ impl Recorder {
                 "pac-cosim orchestrator {}",
                 env!("CARGO_PKG_VERSION")
             ))
-            .create(BufWriter::new(file))
+            .create(file)
             .map_err(e)?;
         let mut channels = HashMap::new();
         for (topic, message) in TOPICS {
