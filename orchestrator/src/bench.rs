@@ -140,14 +140,42 @@ pub fn raw_ring(
     rate
 }
 
-/// Steps per second of a distributed run of the scenario, START to last step.
-pub fn distributed(prepared: &Prepared, timeout: f64) -> Result<f64, OrchestratorError> {
+/// Steps per second of a distributed run of the scenario, START to last step; with `record`,
+/// every message also goes to an MCAP file (in the system's temporary directory, removed after).
+pub fn distributed(
+    prepared: &Prepared,
+    timeout: f64,
+    record: bool,
+) -> Result<f64, OrchestratorError> {
     let participants = crate::distributed::Participants::Local {
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
     };
-    let run = crate::distributed::run(prepared, &participants, None, None, |_| {})?;
-    Ok(prepared.scenario.steps() as f64 / run.stepping_seconds)
+    let path = std::env::temp_dir().join(format!(
+        "pac-bench-{}-{}.mcap",
+        std::process::id(),
+        crate::distributed::unique_suffix()
+    ));
+    let mut recorder = if record {
+        Some(crate::record::Recorder::create(
+            &path,
+            &crate::record::RecordingInfo {
+                scenario_file: &prepared.path,
+                scenario_toml: prepared.scenario.to_toml_string(),
+                design_json: String::new(),
+                mode: "bench",
+                step: prepared.scenario.simulation.step,
+            },
+        )?)
+    } else {
+        None
+    };
+    let run = crate::distributed::run(prepared, &participants, None, recorder.as_mut(), |_| {});
+    if let Some(r) = recorder {
+        r.finish()?;
+        let _ = std::fs::remove_file(&path);
+    }
+    Ok(prepared.scenario.steps() as f64 / run?.stepping_seconds)
 }
 
 /// All figures of `orchestrator bench`, measured in one invocation on the same settings.
@@ -159,6 +187,10 @@ pub struct FullBenchReport {
     pub in_process_steps_per_s: f64,
     /// distributed / raw ring.
     pub ratio: f64,
+    /// Distributed steps/s with every message recorded to MCAP.
+    pub distributed_recorded_steps_per_s: f64,
+    /// 1 − recorded / unrecorded distributed rate.
+    pub recording_overhead: f64,
     pub design_ms: f64,
     pub distributed_steps: u64,
     pub repetitions: usize,

@@ -376,22 +376,25 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 source,
             })?;
             let reps = repetitions.clamp(1, 5);
-            let (mut rings, mut runs) = (Vec::new(), Vec::new());
+            let (mut rings, mut runs, mut recorded) = (Vec::new(), Vec::new(), Vec::new());
             for _ in 0..reps {
                 rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0)?);
-                runs.push(bench::distributed(&long, 60.0)?);
+                runs.push(bench::distributed(&long, 60.0, false)?);
+                recorded.push(bench::distributed(&long, 60.0, true)?);
             }
             let median = |mut v: Vec<f64>| {
                 v.sort_by(f64::total_cmp);
                 v[v.len() / 2]
             };
-            let (ring, dist) = (median(rings), median(runs));
+            let (ring, dist, rec) = (median(rings), median(runs), median(recorded));
             let full = bench::FullBenchReport {
                 scenario: name,
                 raw_ring_steps_per_s: ring,
                 distributed_steps_per_s: dist,
                 in_process_steps_per_s: report.in_process_steps_per_s,
                 ratio: dist / ring,
+                distributed_recorded_steps_per_s: rec,
+                recording_overhead: 1.0 - rec / dist,
                 design_ms: report.design_ms,
                 distributed_steps: long.scenario.steps(),
                 repetitions: reps,
@@ -409,6 +412,10 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             println!(
                 "  ratio        {:>12.3}           (distributed / raw ring; target >= 0.8)",
                 full.ratio
+            );
+            println!(
+                "  recorded     {:>12.0} steps/s   (overhead {:.3}; target <= 0.05)",
+                full.distributed_recorded_steps_per_s, full.recording_overhead
             );
             if let Some(path) = json {
                 write_file(
