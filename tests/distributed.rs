@@ -5,7 +5,7 @@ mod common;
 use std::fs;
 use std::path::Path;
 
-use common::{free_port, listing, repo, run, sibling, start};
+use common::{free_port, listing, participants, repo, run, sibling, start};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
 
@@ -87,17 +87,12 @@ fn remote_mode_attaches_to_participants_started_by_hand() {
             "run", s, "--remote", "--run", "by-hand", "--listen", &endpoint, "--csv", "r.csv",
         ],
     );
-    let participants: Vec<_> = ["plant", "observer", "controller"]
-        .iter()
-        .map(|role| {
-            start(
-                &sibling(BIN, role),
-                dir.path(),
-                role,
-                &["--run", "by-hand", "--connect", &endpoint],
-            )
-        })
-        .collect();
+    let participants = participants(
+        BIN,
+        dir.path(),
+        &["plant", "observer", "controller"],
+        &["--run", "by-hand", "--connect", &endpoint],
+    );
     let out = orchestrator.finish();
     assert!(out.status.success(), "{}", out.stderr);
     for p in participants {
@@ -140,17 +135,12 @@ fn remote_mode_names_the_missing_participant_and_writes_nothing() {
             "r.csv",
         ],
     );
-    let _present: Vec<_> = ["plant", "observer"]
-        .iter()
-        .map(|role| {
-            start(
-                &sibling(BIN, role),
-                dir.path(),
-                role,
-                &["--run", "partial", "--connect", &endpoint, "--timeout", "5"],
-            )
-        })
-        .collect();
+    let _present = participants(
+        BIN,
+        dir.path(),
+        &["plant", "observer"],
+        &["--run", "partial", "--connect", &endpoint, "--timeout", "5"],
+    );
     let out = orchestrator.finish();
     assert_eq!(out.status.code(), Some(1), "{}", out.stderr);
     assert!(out.stderr.contains("missing: controller"), "{}", out.stderr);

@@ -5,23 +5,11 @@
 mod common;
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::{free_port, repo, run, sibling, start};
+use common::{free_port, participants, python, repo, run, start};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
-
-fn python() -> PathBuf {
-    let p = std::env::var_os("PAC_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/py/bin/python"));
-    assert!(
-        p.exists(),
-        "{} is missing: run scripts/install-deps (it creates the venv with eclipse-zenoh and protobuf)",
-        p.display()
-    );
-    p
-}
 
 fn column(csv: &str, name: &str) -> Vec<f64> {
     let mut lines = csv.lines();
@@ -59,17 +47,12 @@ fn python_controller_runs_the_paper_scenario() {
             "60",
         ],
     );
-    let rust: Vec<_> = ["plant", "observer"]
-        .iter()
-        .map(|role| {
-            start(
-                &sibling(BIN, role),
-                dir.path(),
-                role,
-                &["--run", "py", "--connect", &endpoint, "--timeout", "60"],
-            )
-        })
-        .collect();
+    let rust = participants(
+        BIN,
+        dir.path(),
+        &["plant", "observer"],
+        &["--run", "py", "--connect", &endpoint, "--timeout", "60"],
+    );
     let script = repo().join("tests/python/controller.py");
     let controller = start(
         &python,

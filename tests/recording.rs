@@ -5,9 +5,9 @@ mod common;
 
 use std::collections::BTreeMap;
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::{repo, run};
+use common::{python, repo, run};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
 
@@ -71,18 +71,6 @@ fn distributed_and_in_process_recordings_hold_the_same_step_messages() {
         "{}",
         inspect.stdout
     );
-}
-
-fn python() -> PathBuf {
-    let p = std::env::var_os("PAC_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("target/py/bin/python"));
-    assert!(
-        p.exists(),
-        "{} is missing: run scripts/install-deps",
-        p.display()
-    );
-    p
 }
 
 #[test]

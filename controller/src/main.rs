@@ -34,26 +34,15 @@ fn main() -> ExitCode {
     runtime::configure_process();
     let cli = Cli::parse();
     match cli.command {
-        None => match controller::wire::run(&cli.zenoh) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("controller: {e}");
-                ExitCode::from(runtime::exit_code(&e))
-            }
-        },
-        Some(Command::Serve { zenoh }) => {
-            match runtime::serve(
+        None => runtime::finish("controller", controller::wire::run(&cli.zenoh)),
+        Some(Command::Serve { zenoh }) => runtime::finish(
+            "controller",
+            runtime::serve(
                 &zenoh,
                 protocol::wire::Role::Controller,
                 controller::wire::run,
-            ) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("controller: {e}");
-                    ExitCode::from(runtime::exit_code(&e))
-                }
-            }
-        }
+            ),
+        ),
         Some(Command::Gains { design }) => match controller::describe_design_file(&design) {
             Ok(text) => {
                 print!("{text}");

@@ -34,22 +34,11 @@ fn main() -> ExitCode {
     runtime::configure_process();
     let cli = Cli::parse();
     match cli.command {
-        None => match observer::wire::run(&cli.zenoh) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("observer: {e}");
-                ExitCode::from(runtime::exit_code(&e))
-            }
-        },
-        Some(Command::Serve { zenoh }) => {
-            match runtime::serve(&zenoh, protocol::wire::Role::Observer, observer::wire::run) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("observer: {e}");
-                    ExitCode::from(runtime::exit_code(&e))
-                }
-            }
-        }
+        None => runtime::finish("observer", observer::wire::run(&cli.zenoh)),
+        Some(Command::Serve { zenoh }) => runtime::finish(
+            "observer",
+            runtime::serve(&zenoh, protocol::wire::Role::Observer, observer::wire::run),
+        ),
         Some(Command::Gains { design }) => match observer::describe_design_file(&design) {
             Ok(text) => {
                 print!("{text}");

@@ -44,22 +44,13 @@ fn main() -> ExitCode {
     runtime::configure_process();
     let cli = Cli::parse();
     let Some(command) = cli.command else {
-        return match plant::wire::run(&cli.zenoh) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("plant: {e}");
-                ExitCode::from(runtime::exit_code(&e))
-            }
-        };
+        return runtime::finish("plant", plant::wire::run(&cli.zenoh));
     };
     if let Command::Serve { zenoh } = &command {
-        return match runtime::serve(zenoh, protocol::wire::Role::Plant, plant::wire::run) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("plant: {e}");
-                ExitCode::from(runtime::exit_code(&e))
-            }
-        };
+        return runtime::finish(
+            "plant",
+            runtime::serve(zenoh, protocol::wire::Role::Plant, plant::wire::run),
+        );
     }
     match tool(command) {
         Ok(()) => ExitCode::SUCCESS,

@@ -16,7 +16,7 @@ pub mod process;
 pub mod ring;
 pub mod service;
 
-pub use process::{configure_process, exit_code};
+pub use process::{configure_process, exit_code, finish};
 pub use service::{run_args, serve};
 
 use std::collections::{HashMap, HashSet, VecDeque};

@@ -36,3 +36,14 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
 /// warnings; both are harmless here.
 pub const DEFAULT_LOG_FILTER: &str =
     "warn,zenoh_transport::unicast::establishment=off,zenoh::net::runtime::orchestrator=error";
+
+/// The exit of a participant binary: the error on stderr, prefixed with the role, and its code.
+pub fn finish(role: &str, result: Result<(), RuntimeError>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{role}: {e}");
+            std::process::ExitCode::from(exit_code(&e))
+        }
+    }
+}

@@ -114,3 +114,24 @@ pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
+
+/// The Python of the venv that scripts/install-deps creates (or PAC_PYTHON).
+pub fn python() -> PathBuf {
+    let p = std::env::var_os("PAC_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/py/bin/python"));
+    assert!(
+        p.exists(),
+        "{} is missing: run scripts/install-deps (it creates the venv the Python tests use)",
+        p.display()
+    );
+    p
+}
+
+/// Starts the participant binaries `roles` (siblings of `bin`) with the same arguments.
+pub fn participants(bin: &str, dir: &Path, roles: &[&str], args: &[&str]) -> Vec<Guard> {
+    roles
+        .iter()
+        .map(|role| start(&sibling(bin, role), dir, role, args))
+        .collect()
+}
