@@ -150,6 +150,7 @@ pub fn distributed(
     let participants = crate::distributed::Participants::Local {
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
+        lowlatency: false,
     };
     let path = std::env::temp_dir().join(format!(
         "pac-bench-{}-{}.mcap",

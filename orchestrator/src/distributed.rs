@@ -27,7 +27,11 @@ use crate::{OrchestratorError, Prepared};
 #[derive(Debug, Clone)]
 pub enum Participants {
     /// Start them as child processes on loopback; binaries are looked up in `bin_dir`.
-    Local { bin_dir: PathBuf, timeout: f64 },
+    Local {
+        bin_dir: PathBuf,
+        timeout: f64,
+        lowlatency: bool,
+    },
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
     /// Ask running participant services (`plant serve` …) for an instance each; the run id in
@@ -75,12 +79,13 @@ impl Children {
         run: &str,
         connect: &str,
         timeout: f64,
+        lowlatency: bool,
         link: &Link,
     ) -> Result<Children, OrchestratorError> {
         let specs = Role::PARTICIPANTS
             .iter()
             .map(|role| {
-                let args = [
+                let mut args: Vec<String> = [
                     "--run",
                     run,
                     "--connect",
@@ -94,6 +99,9 @@ impl Children {
                 .iter()
                 .map(|s| s.to_string())
                 .collect();
+                if lowlatency {
+                    args.push("--lowlatency".into());
+                }
                 (*role, bin_dir.join(role.name()), args)
             })
             .collect();
@@ -196,13 +204,18 @@ pub fn run(
     let services = matches!(participants, Participants::Services(_));
     let (args, local) = match participants {
         Participants::Remote(args) | Participants::Services(args) => (args.clone(), None),
-        Participants::Local { bin_dir, timeout } => {
+        Participants::Local {
+            bin_dir,
+            timeout,
+            lowlatency,
+        } => {
             let run = format!("local-{}-{}", std::process::id(), unique_suffix());
             let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
             let args = ZenohArgs {
                 run,
                 listen: vec![endpoint.clone()],
                 timeout: *timeout,
+                lowlatency: *lowlatency,
                 ..ZenohArgs::default()
             };
             (args, Some((bin_dir.clone(), endpoint)))
@@ -215,6 +228,7 @@ pub fn run(
             &args.run,
             endpoint,
             args.timeout,
+            args.lowlatency,
             &link,
         )?),
         None => None,

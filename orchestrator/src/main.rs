@@ -231,6 +231,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     distributed::Participants::Local {
                         bin_dir: distributed::default_bin_dir(),
                         timeout: zenoh.timeout,
+                        lowlatency: zenoh.lowlatency,
                     }
                 };
                 let run = distributed::run(

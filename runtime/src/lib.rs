@@ -15,6 +15,8 @@
 pub mod process;
 pub mod ring;
 pub mod service;
+#[cfg(test)]
+mod tests;
 
 pub use process::{configure_process, exit_code, finish};
 pub use service::{run_args, serve};
@@ -92,6 +94,11 @@ pub struct ZenohArgs {
     /// How long to wait for a peer or a message before giving up, s.
     #[arg(long, default_value_t = 30.0)]
     pub timeout: f64,
+    /// Zenoh's low-latency unicast transport: about 20 % more steps/s on 2 cores. Every session
+    /// of a run must agree. Not for `serve`: Zenoh 1.10's low-latency transport can deadlock in a
+    /// process that hosts several sessions.
+    #[arg(long)]
+    pub lowlatency: bool,
     /// Protocol version to speak (only to test how other versions are refused).
     #[arg(long, hide = true, default_value_t = PROTOCOL_VERSION)]
     pub protocol_version: u32,
@@ -105,15 +112,15 @@ impl Default for ZenohArgs {
             listen: Vec::new(),
             zenoh_config: None,
             timeout: 30.0,
+            lowlatency: false,
             protocol_version: PROTOCOL_VERSION,
         }
     }
 }
 
 impl ZenohArgs {
-    /// The Zenoh configuration: peer mode, the low-latency unicast transport (on these 2-core
-    /// machines it beats the default queued transport), explicit endpoints; multicast scouting
-    /// only when no endpoint is given.
+    /// The Zenoh configuration: peer mode, the default queued transport unless `--lowlatency`,
+    /// explicit endpoints; multicast scouting only when no endpoint is given.
     pub fn config(&self) -> Result<Config, RuntimeError> {
         let mut config = match &self.zenoh_config {
             Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
@@ -123,8 +130,10 @@ impl ZenohArgs {
             None => {
                 let mut c = Config::default();
                 set(&mut c, "mode", "\"peer\"")?;
-                set(&mut c, "transport/unicast/lowlatency", "true")?;
-                set(&mut c, "transport/unicast/qos/enabled", "false")?;
+                if self.lowlatency {
+                    set(&mut c, "transport/unicast/lowlatency", "true")?;
+                    set(&mut c, "transport/unicast/qos/enabled", "false")?;
+                }
                 // Of two gossiping peers only the one with the greater id dials: two peers
                 // dialling each other at once can both be refused and stay unconnected.
                 set(
@@ -140,6 +149,15 @@ impl ZenohArgs {
         }
         if !self.listen.is_empty() {
             set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        } else if self.zenoh_config.is_none() && !self.connect.is_empty() {
+            // A session that only dials can still be dialled by gossip: of two peers only the
+            // one with the greater id dials, so a peer without a reachable listener stays cut
+            // off from every peer whose id is greater (half of them, at random).
+            set(
+                &mut config,
+                "listen/endpoints",
+                &json_list(&default_listen(&self.connect)),
+            )?;
         }
         if self.zenoh_config.is_none() && !(self.connect.is_empty() && self.listen.is_empty()) {
             set(&mut config, "scouting/multicast/enabled", "false")?;
@@ -155,6 +173,19 @@ impl ZenohArgs {
 fn set(c: &mut Config, key: &str, value: &str) -> Result<(), RuntimeError> {
     c.insert_json5(key, value)
         .map_err(|e| RuntimeError::Zenoh(format!("config {key} = {value}: {e}")))
+}
+
+/// Where a session that was only told where to connect listens: on loopback when every
+/// endpoint it dials is on this host, on every interface otherwise; always on a port the
+/// system picks (announced to the peers by gossip).
+pub fn default_listen(connect: &[String]) -> Vec<String> {
+    let local = connect.iter().all(|e| {
+        let address = e.split_once('/').map_or(e.as_str(), |(_, a)| a);
+        let host = address.rsplit_once(':').map_or(address, |(h, _)| h);
+        matches!(host, "127.0.0.1" | "localhost" | "[::1]") || host.starts_with("127.")
+    });
+    let host = if local { "127.0.0.1" } else { "0.0.0.0" };
+    vec![format!("tcp/{host}:0")]
 }
 
 fn json_list(items: &[String]) -> String {

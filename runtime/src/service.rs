@@ -21,7 +21,7 @@ pub fn service_token(role: Role) -> String {
 /// service's address at port 0 (the service's own session holds the port).
 pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
     let listen = if service.listen.is_empty() {
-        vec!["tcp/0.0.0.0:0".to_string()]
+        crate::default_listen(&service.connect)
     } else {
         service
             .listen
@@ -33,7 +33,8 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
             .collect()
     };
     let mut connect = service.connect.clone();
-    connect.extend(service.listen.iter().cloned());
+    // A port-0 listener has no address to dial; gossip through the hub introduces the run.
+    connect.extend(service.listen.iter().filter(|e| !e.ends_with(":0")).cloned());
     ZenohArgs {
         run: run.to_string(),
         listen,

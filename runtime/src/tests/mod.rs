@@ -1,0 +1,46 @@
+use crate::{default_listen, run_args, ZenohArgs};
+
+fn strings(items: &[&str]) -> Vec<String> {
+    items.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn a_session_that_only_dials_listens_where_it_can_be_reached() {
+    assert_eq!(default_listen(&strings(&["tcp/127.0.0.1:7447"])), ["tcp/127.0.0.1:0"]);
+    assert_eq!(default_listen(&strings(&["tcp/localhost:7447"])), ["tcp/127.0.0.1:0"]);
+    assert_eq!(
+        default_listen(&strings(&["tcp/127.0.0.1:7447", "tcp/10.231.0.1:7447"])),
+        ["tcp/0.0.0.0:0"]
+    );
+}
+
+#[test]
+fn a_dialling_session_gets_a_listener_in_its_config() {
+    let args = ZenohArgs {
+        connect: strings(&["tcp/127.0.0.1:7447"]),
+        ..ZenohArgs::default()
+    };
+    let config = args.config().unwrap();
+    let listen = config.get_json("listen/endpoints").unwrap();
+    assert!(listen.contains("tcp/127.0.0.1:0"), "{listen}");
+    let lowlatency = config.get_json("transport/unicast/lowlatency").unwrap();
+    assert_eq!(lowlatency, "false");
+}
+
+#[test]
+fn hosted_runs_do_not_dial_a_port_zero_listener() {
+    let service = ZenohArgs {
+        connect: strings(&["tcp/127.0.0.1:7447"]),
+        listen: strings(&["tcp/127.0.0.1:0"]),
+        ..ZenohArgs::default()
+    };
+    let hosted = run_args(&service, "r1");
+    assert_eq!(hosted.run, "r1");
+    assert_eq!(hosted.connect, ["tcp/127.0.0.1:7447"]);
+    assert_eq!(hosted.listen, ["tcp/127.0.0.1:0"]);
+    let hub = ZenohArgs {
+        listen: strings(&["tcp/127.0.0.1:7447"]),
+        ..ZenohArgs::default()
+    };
+    assert_eq!(run_args(&hub, "r2").connect, ["tcp/127.0.0.1:7447"]);
+}
