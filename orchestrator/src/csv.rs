@@ -89,6 +89,23 @@ pub struct RunTable {
 }
 
 impl RunTable {
+    /// The table the CSV of these samples would give.
+    pub fn from_samples(samples: &[Sample]) -> RunTable {
+        RunTable {
+            columns: HEADER.split(',').map(str::to_string).collect(),
+            rows: samples
+                .iter()
+                .map(|s| {
+                    let mut row = vec![s.t, s.s, s.k, s.y, s.u];
+                    row.extend(s.z);
+                    row.extend(s.zhat);
+                    row.push(s.w);
+                    row
+                })
+                .collect(),
+        }
+    }
+
     pub fn read(path: &Path) -> Result<RunTable, OrchestratorError> {
         let text = std::fs::read_to_string(path).map_err(|source| OrchestratorError::Input {
             path: path.to_path_buf(),

@@ -7,6 +7,8 @@ pub mod distributed;
 pub mod engine;
 pub mod plot;
 pub mod record;
+pub mod recording;
+pub mod replay;
 pub mod reference;
 pub mod summary;
 pub mod sweep;
@@ -55,6 +57,14 @@ pub enum OrchestratorError {
         #[source]
         source: std::io::Error,
     },
+    #[error("{}: {message}", path.display())]
+    Recording { path: PathBuf, message: String },
+    #[error("{}: the replay differs from the recording, first on {topic} at step {step}", path.display())]
+    Differs {
+        path: PathBuf,
+        topic: String,
+        step: u64,
+    },
     #[error("distributed run failed: {0}")]
     Runtime(runtime::RuntimeError),
 }
@@ -64,7 +74,7 @@ impl OrchestratorError {
     /// that failed while stepping.
     pub fn exit_code(&self) -> u8 {
         match self {
-            OrchestratorError::Step(_) => 1,
+            OrchestratorError::Step(_) | OrchestratorError::Differs { .. } => 1,
             OrchestratorError::Runtime(e) => runtime::exit_code(e),
             _ => 2,
         }

@@ -4,7 +4,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use orchestrator::{bench, csv::RunTable, distributed, plot, sweep, OrchestratorError};
+use orchestrator::recording::Recording;
+use orchestrator::{bench, csv::RunTable, distributed, plot, replay, sweep, OrchestratorError};
+use protocol::wire::Role;
 
 #[derive(Parser)]
 #[command(
@@ -56,6 +58,42 @@ enum Command {
     },
     /// Print a recording's channels, message counts, time range and metadata.
     Inspect { recording: PathBuf },
+    /// Replay a recording. By default the recorded scenario is run again and every step
+    /// message compared with the recorded bytes (exit 1 with the first difference).
+    Replay {
+        recording: PathBuf,
+        /// Run this participant live (its real binary over Zenoh) against the other two
+        /// participants' recorded messages, and compare its outputs with the recorded ones.
+        #[arg(long, value_name = "ROLE", value_parser = ["plant", "observer", "controller"])]
+        replace: Option<String>,
+        /// With --replace: the participant program to run (default: the workspace binary).
+        #[arg(long, value_name = "FILE", requires = "replace")]
+        program: Option<PathBuf>,
+        /// With --replace: instantiate the live participant with the gains of this design
+        /// report (`orchestrator design --json`) instead of the recorded ones.
+        #[arg(long, value_name = "DESIGN.json", requires = "replace")]
+        gains: Option<PathBuf>,
+        /// Re-run in-process whatever the recorded mode.
+        #[arg(long, conflicts_with_all = ["replace", "publish"])]
+        in_process: bool,
+        /// Keep the re-run's own recording here.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["replace", "publish"])]
+        record: Option<PathBuf>,
+        /// Publish the recorded step messages on Zenoh (run id --run) for live tools.
+        #[arg(long, conflicts_with = "replace")]
+        publish: bool,
+        /// With --publish: playback speed, × simulation time (0: as fast as possible).
+        #[arg(long, default_value_t = 1.0, requires = "publish")]
+        speed: f64,
+        #[command(flatten)]
+        zenoh: runtime::ZenohArgs,
+    },
+    /// Write the run CSV (one row per step) of a recording.
+    Export {
+        recording: PathBuf,
+        #[arg(long, value_name = "FILE")]
+        csv: PathBuf,
+    },
     /// Solve the controller and observer LMIs and print the design report.
     Design {
         scenario: PathBuf,
@@ -63,8 +101,10 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
-    /// Draw the figures of a run CSV.
+    /// Draw the figures of a run CSV or of a recording (.mcap).
     Plot {
+        /// A run CSV or an MCAP recording.
+        #[arg(value_name = "CSV|MCAP")]
         csv: PathBuf,
         /// Scenario of the run, for the target force line.
         #[arg(long)]
@@ -319,12 +359,21 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             target,
             out,
         } => {
-            let target = match (target, scenario) {
-                (Some(t), _) => Some(t),
-                (None, Some(s)) => Some(protocol::Scenario::load(&s)?.controller.target_force),
-                (None, None) => None,
+            let recording = if csv.extension().is_some_and(|e| e == "mcap") {
+                Some(Recording::open(&csv)?)
+            } else {
+                None
             };
-            let table = RunTable::read(&csv)?;
+            let target = match (target, scenario, &recording) {
+                (Some(t), _, _) => Some(t),
+                (None, Some(s), _) => Some(protocol::Scenario::load(&s)?.controller.target_force),
+                (None, None, Some(r)) => Some(r.scenario.controller.target_force),
+                (None, None, None) => None,
+            };
+            let table = match &recording {
+                Some(r) => RunTable::from_samples(&r.samples()?),
+                None => RunTable::read(&csv)?,
+            };
             for f in plot::write_figures(&table, target, &out)? {
                 println!("{}", f.display());
             }
@@ -453,6 +502,96 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     &serde_json::to_string_pretty(&rows).unwrap_or_default(),
                 )?;
             }
+            Ok(())
+        }
+        Command::Replay {
+            recording,
+            replace,
+            program,
+            gains,
+            in_process,
+            record,
+            publish,
+            speed,
+            zenoh,
+        } => {
+            let rec = Recording::open(&recording)?;
+            if publish {
+                if !(speed.is_finite() && speed >= 0.0) {
+                    return Err(OrchestratorError::Recording {
+                        path: PathBuf::from("--speed"),
+                        message: format!("{speed} is out of range: need a finite speed >= 0"),
+                    });
+                }
+                let n = replay::publish(&rec, &zenoh, speed)?;
+                println!("published {n} step messages on pac/{}/*/out", zenoh.run);
+                return Ok(());
+            }
+            let comparison = match replace {
+                Some(role) => {
+                    let role = match role.as_str() {
+                        "plant" => Role::Plant,
+                        "observer" => Role::Observer,
+                        _ => Role::Controller,
+                    };
+                    let gains_json = gains
+                        .map(|p| {
+                            std::fs::read_to_string(&p)
+                                .map_err(|source| OrchestratorError::Input { path: p, source })
+                        })
+                        .transpose()?;
+                    let replacement = replay::Replacement {
+                        role,
+                        program: program
+                            .unwrap_or_else(|| distributed::default_bin_dir().join(role.name())),
+                        gains_json,
+                        timeout: zenoh.timeout,
+                    };
+                    println!(
+                        "{}: {} live against the recorded {}",
+                        recording.display(),
+                        role.name(),
+                        Role::PARTICIPANTS
+                            .iter()
+                            .filter(|r| **r != role)
+                            .map(|r| r.name())
+                            .collect::<Vec<_>>()
+                            .join(" and ")
+                    );
+                    replay::replace(&rec, &replacement)?
+                }
+                None => {
+                    println!(
+                        "{}: re-running the recorded scenario ({})",
+                        recording.display(),
+                        if in_process {
+                            "in-process"
+                        } else {
+                            rec.mode.as_deref().unwrap_or("distributed")
+                        }
+                    );
+                    replay::rerun(&rec, in_process, None, record.as_deref())?
+                }
+            };
+            print!("{}", comparison.to_text());
+            match comparison.first {
+                None => Ok(()),
+                Some(d) => Err(OrchestratorError::Differs {
+                    path: recording,
+                    topic: d.topic,
+                    step: d.step,
+                }),
+            }
+        }
+        Command::Export { recording, csv } => {
+            let rec = Recording::open(&recording)?;
+            let samples = rec.samples()?;
+            let mut writer = orchestrator::csv::CsvWriter::create(&csv)?;
+            for s in &samples {
+                writer.write(s)?;
+            }
+            writer.finish()?;
+            println!("{}: {} rows", csv.display(), samples.len());
             Ok(())
         }
         Command::Inspect { recording } => {

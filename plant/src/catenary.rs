@@ -8,6 +8,12 @@ pub trait Catenary: Send + Sync {
     fn stiffness(&self, s: f64) -> f64;
     /// (K̲, K̄): the bounds the controller and observer must be designed for.
     fn stiffness_bounds(&self) -> (f64, f64);
+    /// Bounds of k(s) for s in [s0, s1], the route of a run. The default, the bounds over the
+    /// whole line, is valid for any route (only tighter bounds need an override).
+    fn stiffness_bounds_over(&self, s0: f64, s1: f64) -> (f64, f64) {
+        let _ = (s0, s1);
+        self.stiffness_bounds()
+    }
 }
 
 /// Eq. (2) written in position: k(s) = K0·(1 + v·cos(2π s / L)); with s = V·t this is the

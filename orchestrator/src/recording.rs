@@ -1,0 +1,170 @@
+//! Reading recordings back: the embedded scenario and design, the handshake and the per-step
+//! messages, and the run's samples (for plots, CSV export and replay). Works on a finished file
+//! and on the readable part of one whose writer was killed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use protocol::wire::{self, pb};
+use protocol::Scenario;
+
+use crate::engine::Sample;
+use crate::record::STEP_TOPICS;
+use crate::OrchestratorError;
+
+/// A recording as read back.
+pub struct Recording {
+    pub path: PathBuf,
+    /// The scenario as parsed by the recording run (the single source of truth of the run).
+    pub scenario: Scenario,
+    /// The design report (JSON), when recorded.
+    pub design_json: Option<String>,
+    /// "in-process" or "distributed".
+    pub mode: Option<String>,
+    /// The first Instantiate message (the gains the participants ran with).
+    pub instantiate: Option<Vec<u8>>,
+    /// Per step topic, the messages in step order (index = step).
+    pub steps: BTreeMap<&'static str, Vec<Vec<u8>>>,
+    /// Whether the file has its summary and indexes (the writer finished).
+    pub complete: bool,
+}
+
+fn bad(path: &Path, message: String) -> OrchestratorError {
+    OrchestratorError::Recording {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+impl Recording {
+    pub fn open(path: &Path) -> Result<Recording, OrchestratorError> {
+        let bytes = std::fs::read(path).map_err(|source| OrchestratorError::Input {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut metadata: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
+        // Metadata records sit outside chunks: a linear scan finds them in unfinished files too.
+        let options = mcap::read::Options::IgnoreEndMagic.into();
+        let reader = mcap::read::LinearReader::new_with_options(&bytes, options)
+            .map_err(|e| bad(path, format!("not an MCAP file: {e}")))?;
+        for record in reader {
+            match record {
+                Ok(mcap::records::Record::Metadata(m)) => {
+                    metadata.insert(m.name, m.metadata);
+                }
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        let toml = metadata
+            .get("scenario")
+            .and_then(|m| m.get("toml"))
+            .ok_or_else(|| bad(path, "no scenario metadata (not a pac recording?)".into()))?;
+        let scenario = Scenario::from_toml_str(toml, path)?;
+        let design_json = metadata.get("design").and_then(|m| m.get("json")).cloned();
+        let mode = metadata.get("build").and_then(|m| m.get("mode")).cloned();
+
+        let mut steps: BTreeMap<&'static str, Vec<Vec<u8>>> =
+            STEP_TOPICS.iter().map(|t| (*t, Vec::new())).collect();
+        let mut instantiate = None;
+        let stream = mcap::MessageStream::new_with_options(&bytes, options)
+            .map_err(|e| bad(path, format!("not an MCAP file: {e}")))?;
+        for message in stream {
+            // A killed writer leaves a truncated last chunk: keep what was readable.
+            let Ok(message) = message else { break };
+            let topic = message.channel.topic.as_str();
+            if topic == "/instantiate" && instantiate.is_none() {
+                instantiate = Some(message.data.to_vec());
+            } else if let Some(list) = steps.iter_mut().find(|(t, _)| **t == topic) {
+                let step = step_of(topic, &message.data)
+                    .map_err(|e| bad(path, format!("{topic}: {e}")))?;
+                if step != list.1.len() as u64 {
+                    return Err(bad(
+                        path,
+                        format!("{topic}: step {step} where {} was expected", list.1.len()),
+                    ));
+                }
+                list.1.push(message.data.to_vec());
+            }
+        }
+        let complete = matches!(mcap::Summary::read(&bytes), Ok(Some(_)));
+        Ok(Recording {
+            path: path.to_path_buf(),
+            scenario,
+            design_json,
+            mode,
+            instantiate,
+            steps,
+            complete,
+        })
+    }
+
+    /// Steps present on every step channel.
+    pub fn complete_steps(&self) -> usize {
+        self.steps.values().map(Vec::len).min().unwrap_or(0)
+    }
+
+    /// The run's samples, decoded from the step messages.
+    pub fn samples(&self) -> Result<Vec<Sample>, OrchestratorError> {
+        let n = self.complete_steps();
+        let get = |topic: &str| self.steps.get(topic).map(Vec::as_slice).unwrap_or(&[]);
+        let (plant, observer, controller) = (
+            get("/plant/out"),
+            get("/observer/out"),
+            get("/controller/out"),
+        );
+        let h = self.scenario.simulation.step;
+        (0..n)
+            .map(|k| {
+                let e = |m: &str, err: wire::WireError| bad(&self.path, format!("{m}: {err}"));
+                let p: pb::PlantOutput =
+                    wire::decode(&plant[k]).map_err(|err| e("/plant/out", err))?;
+                let o: pb::ObserverOutput =
+                    wire::decode(&observer[k]).map_err(|err| e("/observer/out", err))?;
+                let c: pb::ControllerOutput =
+                    wire::decode(&controller[k]).map_err(|err| e("/controller/out", err))?;
+                let four = |v: &[f64], what: &str| -> Result<[f64; 4], OrchestratorError> {
+                    v.try_into().map_err(|_| {
+                        bad(
+                            &self.path,
+                            format!("{what} at step {k}: {} values, expected 4", v.len()),
+                        )
+                    })
+                };
+                Ok(Sample {
+                    step: k as u64,
+                    t: k as f64 * h,
+                    s: p.position,
+                    k: p.stiffness,
+                    y: p.force,
+                    u: c.actuation,
+                    z: four(&p.state, "PlantOutput.state")?,
+                    zhat: four(&o.estimate, "ObserverOutput.estimate")?,
+                    w: c.integral,
+                })
+            })
+            .collect()
+    }
+}
+
+/// The step number a step message carries.
+pub fn step_of(topic: &str, bytes: &[u8]) -> Result<u64, wire::WireError> {
+    Ok(match topic {
+        "/plant/out" => wire::decode::<pb::PlantOutput>(bytes)?.step,
+        "/observer/out" => wire::decode::<pb::ObserverOutput>(bytes)?.step,
+        _ => wire::decode::<pb::ControllerOutput>(bytes)?.step,
+    })
+}
+
+/// A readable description of a step message, for difference reports.
+pub fn describe(topic: &str, bytes: &[u8]) -> String {
+    let text = match topic {
+        "/plant/out" => wire::decode::<pb::PlantOutput>(bytes).map(|m| format!("{m:?}")),
+        "/observer/out" => wire::decode::<pb::ObserverOutput>(bytes).map(|m| format!("{m:?}")),
+        "/controller/out" => {
+            wire::decode::<pb::ControllerOutput>(bytes).map(|m| format!("{m:?}"))
+        }
+        _ => Ok(format!("{} bytes", bytes.len())),
+    };
+    text.unwrap_or_else(|e| format!("undecodable: {e}"))
+}
