@@ -58,6 +58,11 @@ fn distributed_and_in_process_recordings_hold_the_same_step_messages() {
             .enumerate()
             .all(|(k, (t, _))| *t == k as u64 * 1_000_000));
     }
+    // The 3D view is derived from the step messages: the same bytes too.
+    for topic in ["/scene", "/tf", "/reference", "/robot_description"] {
+        assert!(!d[topic].is_empty(), "{topic}");
+        assert!(d[topic] == i[topic], "{topic} differs");
+    }
     assert_eq!(d["/ready"].len(), 3);
     let inspect = run(Path::new(BIN), dir.path(), &["inspect", "d.mcap"]);
     assert!(inspect.status.success());
@@ -98,6 +103,35 @@ fn the_python_mcap_reader_decodes_every_message() {
     let report: serde_json::Value = serde_json::from_str(&py.stdout).unwrap();
     for topic in ["/plant/out", "/observer/out", "/controller/out"] {
         assert_eq!(report["counts"][topic], 5001, "{topic}: {report}");
+    }
+    // The 3D view: at 100 Hz over 5 s, every entity and frame, the URDF, the layout.
+    for topic in ["/scene", "/tf", "/reference"] {
+        assert_eq!(report["counts"][topic], 501, "{topic}: {report}");
+    }
+    assert_eq!(
+        report["entities"],
+        serde_json::json!(["contact_wire", "pantograph_frame", "pantograph_head"])
+    );
+    assert_eq!(
+        report["frames"],
+        serde_json::json!(["pantograph_frame", "pantograph_head", "train"])
+    );
+    assert_eq!(report["urdf"], "<robot name=\"pantograph\">");
+    assert_eq!(
+        report["attachments"],
+        serde_json::json!(["paper-200kmh.toml", "foxglove-layout.json"])
+    );
+    // The build metadata names the commit the binaries were built from.
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    if head.status.success() {
+        assert_eq!(
+            report["metadata"]["build"]["git_commit"],
+            String::from_utf8_lossy(&head.stdout).trim()
+        );
     }
     assert!(report["metadata"]["design"]["json"]
         .as_str()
@@ -166,4 +200,65 @@ fn a_killed_orchestrator_leaves_every_message_but_the_open_chunk() {
         "{}",
         inspect.stdout
     );
+}
+
+#[test]
+fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let s = repo().join("scenarios/paper-200kmh.toml");
+    let out = run(
+        Path::new(BIN),
+        dir.path(),
+        &["run", s.to_str().unwrap(), "--in-process", "--record", "r.mcap", "--quiet"],
+    );
+    assert!(out.status.success(), "{}", out.stderr);
+    // rerun's CLI from the venv's rerun-sdk, with its settings kept inside the test directory.
+    let rerun = python().with_file_name("rerun");
+    let rerun_cmd = |args: &[&str]| {
+        let o = std::process::Command::new(&rerun)
+            .args(args)
+            .current_dir(dir.path())
+            .env("HOME", dir.path())
+            .env("XDG_CONFIG_HOME", dir.path())
+            .env("XDG_DATA_HOME", dir.path())
+            .output()
+            .unwrap_or_else(|e| panic!("{}: {e} (run scripts/install-deps)", rerun.display()));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(
+            o.status.success(),
+            "rerun {args:?}: {text}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        text
+    };
+    let check = rerun_cmd(&["mcap", "check", "r.mcap"]);
+    let topics: Vec<&str> = check.lines().filter(|l| l.contains(" /")).collect();
+    assert!(topics.iter().all(|l| l.trim_start().starts_with("ok")), "{check}");
+    for topic in [
+        "/plant/out",
+        "/observer/out",
+        "/controller/out",
+        "/instantiate",
+        "/scene",
+        "/tf",
+        "/reference",
+        "/robot_description",
+    ] {
+        assert!(
+            topics.iter().any(|l| l.split_whitespace().any(|w| w == topic)),
+            "{topic} not checked:\n{check}"
+        );
+    }
+    rerun_cmd(&["mcap", "convert", "r.mcap", "-o", "r.rrd"]);
+    let print = rerun_cmd(&["rrd", "print", "r.rrd"]);
+    for expected in [
+        "/plant/out - data columns: [pac.v1.PlantOutput:message]",
+        "/controller/out - data columns: [pac.v1.ControllerOutput:message]",
+        "/tf - data columns: [Transform3D:child_frame Transform3D:parent_frame",
+        "/pantograph/visual_geometries/pantograph_head/visual_0 - data columns: [Boxes3D",
+        "/scene - data columns: [foxglove.SceneUpdate:message]",
+    ] {
+        assert!(print.contains(expected), "missing {expected:?} in:\n{print}");
+    }
 }

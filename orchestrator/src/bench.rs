@@ -162,10 +162,9 @@ pub fn distributed(
             &path,
             &crate::record::RecordingInfo {
                 scenario_file: &prepared.path,
-                scenario_toml: prepared.scenario.to_toml_string(),
+                scenario: &prepared.scenario,
                 design_json: String::new(),
                 mode: "bench",
-                step: prepared.scenario.simulation.step,
             },
         )?)
     } else {

@@ -15,6 +15,7 @@ use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
 use protocol::wire::{self, keys, pb, Instantiation, Role, PROTOCOL_VERSION};
+use protocol::Scenario;
 use runtime::{expect_step, Link, RuntimeError, ZenohArgs};
 
 use crate::csv::CsvWriter;
@@ -326,25 +327,8 @@ fn drive(
     }
 
     // Instantiate: the design is solved once, here.
-    let instantiation = Instantiation {
-        run_id: run.to_string(),
-        scenario: scenario.clone(),
-        k_min: gains.polytope.k_min,
-        k_max: gains.polytope.k_max,
-        controller: gains.controller,
-        observer: gains.observer,
-        observer_substeps: gains.observer_substeps,
-    };
-    let message = wire::encode(&instantiation.to_message());
-    let mut record = |topic: &str, step: u64, bytes: &[u8]| -> Result<(), RuntimeError> {
-        match recorder.as_mut() {
-            Some(r) => r
-                .message(topic, step, bytes)
-                .map_err(|e| RuntimeError::Zenoh(e.to_string())),
-            None => Ok(()),
-        }
-    };
-    record("/instantiate", 0, &message)?;
+    let message = wire::encode(&instantiation(run, scenario, gains).to_message());
+    record(recorder, "/instantiate", 0, &message)?;
     link.declare_token(&keys::subscribed(run, Role::Orchestrator))?;
     // Instantiate until every participant answered; a lost message is simply sent again.
     let mut hosts = Vec::new();
@@ -367,7 +351,7 @@ fn drive(
             let Some(bytes) = link.try_next(&keys::ready(run, role))? else {
                 continue;
             };
-            record("/ready", 0, &bytes)?;
+            record(recorder, "/ready", 0, &bytes)?;
             let ready: pb::Ready = wire::decode(&bytes)?;
             if ready.protocol_version != PROTOCOL_VERSION {
                 return Err(RuntimeError::Version {
@@ -394,6 +378,7 @@ fn drive(
     let started = std::time::Instant::now();
     let deadline = started + timeout;
     record(
+        recorder,
         "/control",
         0,
         &wire::encode(&pb::Control {
@@ -442,9 +427,9 @@ fn drive(
             k,
             |m: &pb::ControllerOutput| m.step,
         )?;
-        record("/plant/out", k, &p_bytes)?;
-        record("/observer/out", k, &o_bytes)?;
-        record("/controller/out", k, &c_bytes)?;
+        record(recorder, "/plant/out", k, &p_bytes)?;
+        record(recorder, "/observer/out", k, &o_bytes)?;
+        record(recorder, "/controller/out", k, &c_bytes)?;
         let sample = Sample {
             step: k,
             t: k as f64 * h,
@@ -456,6 +441,10 @@ fn drive(
             zhat: four(&o.estimate, "ObserverOutput.estimate")?,
             w: c.integral,
         };
+        if let Some(r) = recorder.as_mut() {
+            r.scene(&sample)
+                .map_err(|e| RuntimeError::Zenoh(e.to_string()))?;
+        }
         summary.add(&sample);
         if let Some(w) = writer.as_mut() {
             w.write(&sample)
@@ -466,6 +455,33 @@ fn drive(
         }
     }
     Ok((summary.finish(), hosts, started.elapsed().as_secs_f64()))
+}
+
+/// What every participant of run `run` is instantiated with.
+pub(crate) fn instantiation(run: &str, scenario: &Scenario, gains: &Gains) -> Instantiation {
+    Instantiation {
+        run_id: run.to_string(),
+        scenario: scenario.clone(),
+        k_min: gains.polytope.k_min,
+        k_max: gains.polytope.k_max,
+        controller: gains.controller,
+        observer: gains.observer,
+        observer_substeps: gains.observer_substeps,
+    }
+}
+
+fn record(
+    recorder: &mut Option<&mut Recorder>,
+    topic: &str,
+    step: u64,
+    bytes: &[u8],
+) -> Result<(), RuntimeError> {
+    match recorder.as_mut() {
+        Some(r) => r
+            .message(topic, step, bytes)
+            .map_err(|e| RuntimeError::Zenoh(e.to_string())),
+        None => Ok(()),
+    }
 }
 
 fn four(v: &[f64], what: &'static str) -> Result<[f64; 4], RuntimeError> {

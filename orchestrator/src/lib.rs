@@ -9,6 +9,7 @@ pub mod plot;
 pub mod record;
 pub mod recording;
 pub mod replay;
+pub mod scene;
 pub mod reference;
 pub mod summary;
 pub mod sweep;
@@ -116,6 +117,11 @@ pub fn run_in_process(
     let mut writer = csv.map(csv::CsvWriter::create).transpose()?;
     let mut summary = SummaryBuilder::new(&prepared.scenario);
     let mut write_error = None;
+    if let Some(r) = recorder.as_mut() {
+        // The same handshake record as a distributed run (its run id says where it ran).
+        let i = distributed::instantiation("in-process", &prepared.scenario, &gains);
+        r.message("/instantiate", 0, &protocol::wire::encode(&i.to_message()))?;
+    }
     engine.run(|sample| {
         summary.add(sample);
         if let (Some(w), None) = (writer.as_mut(), &write_error) {
@@ -128,6 +134,9 @@ pub fn run_in_process(
                 if let Err(e) = r.message(topic, sample.step, &bytes) {
                     write_error = Some(e);
                 }
+            }
+            if let Err(e) = r.scene(sample) {
+                write_error = Some(e);
             }
         }
         if sample.step % 1024 == 0 {

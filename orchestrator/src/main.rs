@@ -228,10 +228,9 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     &path,
                     &orchestrator::record::RecordingInfo {
                         scenario_file: &scenario,
-                        scenario_toml: prepared.scenario.to_toml_string(),
+                        scenario: &prepared.scenario,
                         design_json: report.to_json(),
                         mode,
-                        step: prepared.scenario.simulation.step,
                     },
                 )?)
             };

@@ -16,13 +16,14 @@ use protocol::wire::DESCRIPTOR_SET;
 use crate::OrchestratorError;
 
 /// Topics and their protobuf message types.
-pub const TOPICS: [(&str, &str); 6] = [
+pub const TOPICS: [(&str, &str); 7] = [
     ("/plant/out", "pac.v1.PlantOutput"),
     ("/observer/out", "pac.v1.ObserverOutput"),
     ("/controller/out", "pac.v1.ControllerOutput"),
     ("/instantiate", "pac.v1.Instantiate"),
     ("/ready", "pac.v1.Ready"),
     ("/control", "pac.v1.Control"),
+    ("/reference", "pac.v1.Reference"),
 ];
 
 /// The per-step channels (the same bytes in-process and distributed).
@@ -34,11 +35,14 @@ pub const CHUNK_BYTES: u64 = 32 * 1024;
 /// What a recording says about its run besides the messages.
 pub struct RecordingInfo<'a> {
     pub scenario_file: &'a Path,
-    pub scenario_toml: String,
+    /// The scenario as parsed (recorded as TOML: the single source of truth of the run).
+    pub scenario: &'a protocol::Scenario,
     pub design_json: String,
     pub mode: &'a str,
-    pub step: f64,
 }
+
+/// The Foxglove layout shipped in recordings/, attached to every recording.
+pub const FOXGLOVE_LAYOUT: &str = include_str!("../../recordings/foxglove-layout.json");
 
 pub struct Recorder {
     // Unbuffered on purpose: the writer already gathers a chunk in memory and writes it whole,
@@ -48,6 +52,10 @@ pub struct Recorder {
     sequence: u32,
     step_ns: u64,
     path: PathBuf,
+    /// The catenary of the run, for the wire drawn in the 3D view.
+    catenary: plant::catenary::TwoStiffness,
+    scene_every: u64,
+    target_force: f64,
 }
 
 fn mcap_error(path: &Path, e: mcap::McapError) -> OrchestratorError {
@@ -137,6 +145,13 @@ impl Recorder {
                 .map_err(e)?;
             channels.insert(topic, channel);
         }
+        for (topic, name, encoding, data, message_encoding) in crate::scene::channels() {
+            let schema = writer.add_schema(&name, &encoding, &data).map_err(e)?;
+            let channel = writer
+                .add_channel(schema, topic, message_encoding, &BTreeMap::new())
+                .map_err(e)?;
+            channels.insert(topic, channel);
+        }
         let meta = |name: &str, pairs: &[(&str, String)]| mcap::records::Metadata {
             name: name.to_string(),
             metadata: pairs
@@ -145,7 +160,7 @@ impl Recorder {
                 .collect(),
         };
         writer
-            .write_metadata(&meta("scenario", &[("toml", info.scenario_toml.clone())]))
+            .write_metadata(&meta("scenario", &[("toml", info.scenario.to_toml_string())]))
             .map_err(e)?;
         writer
             .write_metadata(&meta("design", &[("json", info.design_json.clone())]))
@@ -157,9 +172,7 @@ impl Recorder {
                     ("version", env!("CARGO_PKG_VERSION").to_string()),
                     (
                         "git_commit",
-                        option_env!("PAC_GIT_COMMIT")
-                            .unwrap_or("unknown")
-                            .to_string(),
+                        env!("PAC_GIT_COMMIT").to_string(),
                     ),
                     (
                         "protocol_version",
@@ -184,13 +197,29 @@ impl Recorder {
                 })
                 .map_err(e)?;
         }
-        Ok(Recorder {
+        writer
+            .attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: "foxglove-layout.json".into(),
+                media_type: "application/json".into(),
+                data: FOXGLOVE_LAYOUT.as_bytes().into(),
+            })
+            .map_err(e)?;
+        let h = info.scenario.simulation.step;
+        let mut recorder = Recorder {
             writer,
             channels,
             sequence: 0,
-            step_ns: (info.step * 1e9).round() as u64,
+            step_ns: (h * 1e9).round() as u64,
             path: path.to_path_buf(),
-        })
+            catenary: plant::catenary::TwoStiffness::from_config(&info.scenario.catenary),
+            scene_every: crate::scene::scene_every(h),
+            target_force: info.scenario.controller.target_force,
+        };
+        let urdf = crate::scene::ros2_string(&crate::scene::urdf());
+        recorder.message(crate::scene::URDF_TOPIC, 0, &urdf)?;
+        Ok(recorder)
     }
 
     pub fn path(&self) -> &Path {
@@ -220,6 +249,25 @@ impl Recorder {
         self.writer
             .write_to_known_channel(&header, bytes)
             .map_err(|e| mcap_error(&self.path, e))
+    }
+
+    /// Records the 3D view of a sample (every `scene_every` steps): scene and transforms.
+    pub fn scene(&mut self, s: &crate::engine::Sample) -> Result<(), OrchestratorError> {
+        if s.step % self.scene_every != 0 {
+            return Ok(());
+        }
+        let c = self.catenary;
+        let stiffness = |x: f64| plant::catenary::Catenary::stiffness(&c, x);
+        let scene = crate::scene::scene(s, self.step_ns, &stiffness, c.span);
+        let tf = crate::scene::transforms(s, self.step_ns);
+        let reference = protocol::wire::encode(&protocol::wire::pb::Reference {
+            step: s.step,
+            t: s.t,
+            target_force: self.target_force,
+        });
+        self.message(crate::scene::SCENE_TOPIC, s.step, &scene)?;
+        self.message(crate::scene::TF_TOPIC, s.step, &tf)?;
+        self.message("/reference", s.step, &reference)
     }
 
     /// Records the participants' hosts.

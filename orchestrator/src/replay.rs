@@ -114,14 +114,13 @@ pub fn rerun(
         &path,
         &RecordingInfo {
             scenario_file: &recording.path,
-            scenario_toml: prepared.scenario.to_toml_string(),
+            scenario: &prepared.scenario,
             design_json: report.to_json(),
             mode: if distributed {
                 "distributed"
             } else {
                 "in-process"
             },
-            step: prepared.scenario.simulation.step,
         },
     )?;
     let outcome = if distributed {
