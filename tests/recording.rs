@@ -262,3 +262,94 @@ fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
         assert!(print.contains(expected), "missing {expected:?} in:\n{print}");
     }
 }
+
+/// The processes whose command line contains `needle`.
+fn processes_with(needle: &str) -> Vec<i32> {
+    fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<i32>().ok())
+        .filter(|pid| {
+            fs::read(format!("/proc/{pid}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains(needle))
+                .unwrap_or(false)
+        })
+        .collect()
+}
+
+/// Waits until process `pid` (not our child) exits, through a pidfd; false after `timeout`.
+fn await_exit(pid: i32, timeout: std::time::Duration) -> bool {
+    // SAFETY: plain syscalls on a pid and the fd they return.
+    unsafe {
+        let fd = libc::syscall(libc::SYS_pidfd_open, pid, 0) as i32;
+        if fd < 0 {
+            return true; // already gone
+        }
+        let mut p = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let n = libc::poll(&mut p, 1, timeout.as_millis() as i32);
+        libc::close(fd);
+        n == 1
+    }
+}
+
+#[test]
+fn a_killed_distributed_orchestrator_leaves_a_readable_file_and_no_participants() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let s = repo().join("scenarios/paper.toml");
+    let long = fs::read_to_string(&s)
+        .unwrap()
+        .replacen("duration = 5.0", "duration = 20.0", 1);
+    fs::write(dir.path().join("long.toml"), long).unwrap();
+    let kill_at = 6144u64;
+    let mut orchestrator = common::start(
+        Path::new(BIN),
+        dir.path(),
+        "orchestrator",
+        &[
+            "run",
+            "long.toml",
+            "--record",
+            "k.mcap",
+            "--quiet",
+            "--kill-self-at-step",
+            &kill_at.to_string(),
+        ],
+    );
+    let pid = orchestrator.child.id();
+    let status = orchestrator.child.wait().unwrap();
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(status.signal(), Some(9), "the run must die by SIGKILL");
+    // Its participants notice that the orchestrator left and end on their own.
+    let left = processes_with(&format!("local-{pid}-"));
+    assert!(left.len() <= 3, "{left:?}");
+    let started = std::time::Instant::now();
+    for p in &left {
+        assert!(
+            await_exit(*p, std::time::Duration::from_secs(10)),
+            "participant {p} still runs 10 s after the orchestrator died"
+        );
+    }
+    eprintln!(
+        "{} participants exited {:.2} s after the orchestrator's death",
+        left.len(),
+        started.elapsed().as_secs_f64()
+    );
+    let script = repo().join("tests/python/read_truncated.py");
+    let py = run(&python(), dir.path(), &[script.to_str().unwrap(), "k.mcap"]);
+    assert!(py.status.success(), "{}{}", py.stdout, py.stderr);
+    let report: serde_json::Value = serde_json::from_str(&py.stdout).unwrap();
+    for topic in ["/plant/out", "/observer/out", "/controller/out"] {
+        let n = report["counts"][topic].as_u64().unwrap_or(0);
+        assert!(n <= kill_at + 1, "{topic}: {n}");
+        // The orchestrator takes outputs in batches of 64 steps: one batch may not have been
+        // handed to the writer yet, and the open chunk is lost.
+        assert!(
+            n + 700 + 64 >= kill_at,
+            "{topic}: only {n} of {kill_at} steps recovered: {report}"
+        );
+    }
+}

@@ -4,11 +4,17 @@
 //! wrapper ([`participant`]) that hosts it.
 
 pub mod catenary;
+pub mod contact;
 pub mod integrator;
 pub mod model;
+pub mod motion;
 pub mod participant;
+pub mod spatial;
 pub mod tools;
 pub mod wire;
 
+pub use contact::Contact;
 pub use model::{Pantograph, Polytope};
+pub use motion::SpeedProfile;
 pub use participant::Plant;
+pub use spatial::SpatialMap;

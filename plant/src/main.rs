@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use plant::spatial::generate::{GenerateOptions, LengthRange};
 use plant::tools;
 
 #[derive(Parser)]
@@ -37,6 +38,42 @@ enum Command {
         /// Output CSV (`t,s,k,y,z1..z4`); standard output when absent.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
+    },
+    /// Catenary stiffness maps (CSV `s,k` or structural TOML): generate and plot.
+    Map {
+        #[command(subcommand)]
+        command: MapCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum MapCommand {
+    /// Write a reproducible random map: structural TOML if OUT ends in .toml, dense CSV if .csv.
+    Generate {
+        /// Number of spans.
+        #[arg(long)]
+        spans: usize,
+        /// Span lengths, m: uniform in MIN..MAX, or one length.
+        #[arg(long, value_name = "MIN..MAX", default_value = "55..65")]
+        span_length: LengthRange,
+        /// Droppers per span.
+        #[arg(long, default_value_t = 9)]
+        droppers: usize,
+        /// Seed of the ChaCha8 stream: the same options and seed write the same bytes.
+        #[arg(long)]
+        seed: u64,
+        /// Sample spacing of a CSV output, m.
+        #[arg(long, default_value_t = 0.1)]
+        step: f64,
+        /// Output file: `.toml` (structural) or `.csv` (dense samples of the same map).
+        out: PathBuf,
+    },
+    /// Draw k(s) over one period of a map into a PNG.
+    Plot {
+        /// Map file: `.csv` or `.toml`.
+        map: PathBuf,
+        /// PNG to write.
+        out: PathBuf,
     },
 }
 
@@ -82,6 +119,31 @@ fn tool(command: Command) -> anyhow::Result<()> {
                 None => print!("{text}"),
             }
         }
+        Command::Map { command } => map_tool(command)?,
+    }
+    Ok(())
+}
+
+fn map_tool(command: MapCommand) -> anyhow::Result<()> {
+    match command {
+        MapCommand::Generate {
+            spans,
+            span_length,
+            droppers,
+            seed,
+            step,
+            out,
+        } => {
+            let options = GenerateOptions {
+                spans,
+                span_length,
+                droppers,
+                seed,
+                csv_step: step,
+            };
+            plant::spatial::generate::generate_file(&options, &out)?;
+        }
+        MapCommand::Plot { map, out } => plant::spatial::plot::plot_file(&map, &out)?,
     }
     Ok(())
 }

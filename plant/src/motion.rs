@@ -29,7 +29,9 @@ pub enum MotionError {
     },
     #[error("point {index}: speed = {speed}: allowed is a speed >= 0 (m/s)")]
     NegativeSpeed { index: usize, speed: f64 },
-    #[error("point {index}: {quantity} = {value} must be greater than the previous point's {previous}")]
+    #[error(
+        "point {index}: {quantity} = {value} must be greater than the previous point's {previous}"
+    )]
     NotIncreasing {
         index: usize,
         quantity: &'static str,
@@ -38,14 +40,18 @@ pub enum MotionError {
     },
     #[error("point 0: t = {t}: a profile in time starts at t = 0")]
     FirstTimeNotZero { t: f64 },
-    #[error("point 0: speed = 0: a profile in position cannot start from rest (s would stay at {s} m)")]
+    #[error(
+        "point 0: speed = 0: a profile in position cannot start from rest (s would stay at {s} m)"
+    )]
     StartsFromRest { s: f64 },
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum SpeedProfile {
     /// m/s
-    Constant { speed: f64 },
+    Constant {
+        speed: f64,
+    },
     InTime(InTime),
     InPosition(InPosition),
 }
@@ -106,7 +112,7 @@ impl SpeedProfile {
         let g: Vec<f64> = (1..s.len())
             .map(|i| (v[i] - v[i - 1]) / (s[i] - s[i - 1]))
             .collect();
-        let mut t = vec![0.0];
+        let mut t: Vec<f64> = vec![0.0];
         for i in 1..s.len() {
             let previous = t[i - 1];
             if previous.is_infinite() {
@@ -231,3 +237,7 @@ impl InPosition {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "tests/motion.rs"]
+mod tests;

@@ -577,6 +577,9 @@ impl Link {
             "the consumers of this participant's outputs",
             timeout,
         )?;
+        // From here on a vanished orchestrator (killed, machine gone) ends the run at once
+        // instead of at the next timeout.
+        self.guard(&[keys::subscribed(&run, Role::Orchestrator)]);
         self.send_ready("")
     }
 
@@ -623,6 +626,11 @@ impl Link {
         loop {
             match self.next(&key, "the orchestrator's terminate") {
                 Err(RuntimeError::Terminated { .. }) => return Ok(()),
+                // All steps are done; an orchestrator that closed before its Terminate arrived
+                // ended the run all the same.
+                Err(RuntimeError::Lost {
+                    role: "orchestrator",
+                }) => return Ok(()),
                 Err(e) => return Err(e),
                 Ok(_) => {}
             }

@@ -102,15 +102,14 @@ impl DenseMap {
 
     /// Checks rows (line, s, k) and builds the interpolant.
     fn from_rows(rows: &[(usize, f64, f64)], path: &Path) -> Result<DenseMap, MapError> {
-        let value_error = |line: usize, column: &'static str, value: f64, allowed: &str| {
-            MapError::CsvValue {
+        let value_error =
+            |line: usize, column: &'static str, value: f64, allowed: &str| MapError::CsvValue {
                 path: path.to_path_buf(),
                 line,
                 column,
                 value,
                 allowed: allowed.to_string(),
-            }
-        };
+            };
         let mut s = Vec::with_capacity(rows.len());
         let mut k = Vec::with_capacity(rows.len());
         for &(line, si, ki) in rows {
@@ -214,7 +213,10 @@ impl DenseMap {
         let h10 = t3 - 2.0 * t2 + t;
         let h01 = -2.0 * t3 + 3.0 * t2;
         let h11 = t3 - t2;
-        h00 * self.k[i] + h10 * h * self.slope[i] + h01 * self.k[i + 1] + h11 * h * self.slope[i + 1]
+        h00 * self.k[i]
+            + h10 * h * self.slope[i]
+            + h01 * self.k[i + 1]
+            + h11 * h * self.slope[i + 1]
     }
 
     /// dk/ds at s, N/m².
@@ -264,7 +266,9 @@ impl DenseMap {
         let inside = &self.k[inside_from..inside_to.max(inside_from)];
         inside
             .iter()
-            .fold((ka.min(kb), ka.max(kb)), |(lo, hi), &k| (lo.min(k), hi.max(k)))
+            .fold((ka.min(kb), ka.max(kb)), |(lo, hi), &k| {
+                (lo.min(k), hi.max(k))
+            })
     }
 }
 

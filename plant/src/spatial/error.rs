@@ -112,7 +112,11 @@ pub struct SpecError {
 
 impl std::fmt::Display for SpecError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "`{}` = {}: allowed is {}", self.key, self.value, self.allowed)
+        write!(
+            f,
+            "`{}` = {}: allowed is {}",
+            self.key, self.value, self.allowed
+        )
     }
 }
 

@@ -14,9 +14,10 @@ const MAX_POINTS: usize = 20_000;
 /// Reads the map at `map_path` and draws it into the PNG `out`.
 pub fn plot_file(map_path: &Path, out: &Path) -> Result<(), MapError> {
     let map = SpatialMap::from_file(map_path)?;
-    let name = map_path
-        .file_name()
-        .map_or_else(|| map_path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let name = map_path.file_name().map_or_else(
+        || map_path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     plot(&map, &name, out)
 }
 
@@ -39,6 +40,8 @@ fn draw(map: &SpatialMap, name: &str, out: &Path) -> Result<(), Box<dyn std::err
         .collect();
     let (lo, hi) = map.stiffness_bounds();
     let pad = ((hi - lo) * 0.05).max(1e-9);
+    // Room below the curve for the legend.
+    let floor = lo - 5.0 * pad;
     let root = BitMapBackend::new(out, (1400, 520)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -49,7 +52,7 @@ fn draw(map: &SpatialMap, name: &str, out: &Path) -> Result<(), Box<dyn std::err
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(80)
-        .build_cartesian_2d(start..start + period, (lo - pad)..(hi + pad))?;
+        .build_cartesian_2d(start..start + period, floor..(hi + pad))?;
     chart
         .configure_mesh()
         .x_desc("s (m)")
@@ -57,13 +60,16 @@ fn draw(map: &SpatialMap, name: &str, out: &Path) -> Result<(), Box<dyn std::err
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
     if let SpatialMap::Structural(structural) = map {
-        let grey = RGBColor(170, 170, 170);
+        let support_colour = RGBColor(230, 140, 60);
         chart
             .draw_series(structural.supports().iter().map(|&s| {
-                PathElement::new(vec![(s, lo - pad), (s, hi + pad)], grey.stroke_width(1))
+                PathElement::new(
+                    vec![(s, floor), (s, hi + pad)],
+                    support_colour.stroke_width(1),
+                )
             }))?
             .label("supports")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], support_colour));
     }
     chart
         .draw_series(LineSeries::new(points, BLUE.stroke_width(1)))?

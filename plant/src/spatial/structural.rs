@@ -172,7 +172,11 @@ impl StructuralMap {
         let mut specs = Vec::with_capacity(file.span.len());
         for (j, entry) in file.span.into_iter().enumerate() {
             let table = entry.span();
-            specs.push(entry.into_inner().into_spec(j, table, text, path, &mut locations)?);
+            specs.push(
+                entry
+                    .into_inner()
+                    .into_spec(j, table, text, path, &mut locations)?,
+            );
         }
         StructuralMap::new(&specs).map_err(|e| {
             let line = locations
@@ -532,7 +536,10 @@ fn key_at(text: &str, offset: usize, message: &str) -> String {
     let leaf = match named {
         Some(name) => Some(name.to_string()),
         None if line.starts_with('[') || !line.contains('=') => None,
-        None => line.split('=').next().map(|k| k.trim().trim_matches('"').to_string()),
+        None => line
+            .split('=')
+            .next()
+            .map(|k| k.trim().trim_matches('"').to_string()),
     };
     match (table, leaf) {
         (Some(t), Some(l)) => format!("{t}.{l}"),
