@@ -64,6 +64,9 @@ pub enum DesignError {
     #[error("{} design rejected by the a-posteriori check `{}` at {}: value {:e}, required {}",
         .0.design, .0.check, .0.at, .0.value, .0.allowed)]
     Check(Check),
+    /// The scenario's plant cannot be built (a bad stiffness map or speed profile).
+    #[error("{message}")]
+    Scenario { message: String },
 }
 
 /// The smallest eigenvalue or largest eigenvalue of one LMI at the solution.
@@ -131,7 +134,8 @@ pub struct Design {
 
 /// Designs controller and observer for a scenario's pantograph and catenary bounds.
 pub fn design(scenario: &Scenario) -> Result<Design, DesignError> {
-    let (k_min, k_max) = scenario.stiffness_bounds();
+    let (k_min, k_max) =
+        plant::build::design_bounds(scenario).map_err(|message| DesignError::Scenario { message })?;
     design_for(scenario, Polytope::new(k_min, k_max))
 }
 
@@ -146,7 +150,7 @@ pub fn design_for(scenario: &Scenario, polytope: Polytope) -> Result<Design, Des
             observer::synthesize(
                 &pantograph,
                 &polytope,
-                scenario.catenary.k0,
+                scenario.nominal_stiffness(polytope.k_min, polytope.k_max),
                 o.gamma,
                 o.form,
                 GRID_POINTS,

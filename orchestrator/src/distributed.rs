@@ -400,7 +400,8 @@ fn drive(
             });
         }
     }
-    let mut summary = SummaryBuilder::new(scenario);
+    let mut summary = SummaryBuilder::new(scenario)
+        .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {
         let p_bytes = link.next(&outputs[0], "the plant's outputs")?;

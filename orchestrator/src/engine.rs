@@ -67,12 +67,14 @@ pub struct Engine {
     steps: u64,
     t0: f64,
     h: f64,
+    /// A passive pantograph: u held at this constant force instead of the controller's.
+    passive: Option<f64>,
 }
 
 impl Engine {
     /// Instantiates and initialises the three participants.
     pub fn new(scenario: &Scenario, gains: &Gains) -> Result<Engine, StepError> {
-        let mut plant = Plant::new(scenario);
+        let mut plant = Plant::new(scenario)?;
         let mut observer = observer::Observer::new(
             scenario,
             gains.polytope,
@@ -90,7 +92,15 @@ impl Engine {
             steps: scenario.steps(),
             t0: 0.0,
             h: scenario.simulation.step,
+            passive: None,
         })
+    }
+
+    /// Replaces the controller by a constant uplift `force` (a passive pantograph pressed up
+    /// with its static force): the baseline the controller is compared with.
+    pub fn passive(mut self, force: f64) -> Engine {
+        self.passive = Some(force);
+        self
     }
 
     /// Number of communication steps N (the run emits N + 1 samples).
@@ -113,7 +123,10 @@ impl Engine {
                 estimate: zhat,
                 force: out.force,
             });
-            let ctrl = self.controller.outputs();
+            let mut ctrl = self.controller.outputs();
+            if let Some(u) = self.passive {
+                ctrl.actuation = u;
+            }
             on_sample(&Sample {
                 step: k,
                 t: self.t0 + k as f64 * self.h,

@@ -2,6 +2,7 @@
 //! writes the run CSV and figures, and benchmarks.
 
 pub mod bench;
+pub mod compare;
 pub mod csv;
 pub mod distributed;
 pub mod engine;
@@ -115,7 +116,8 @@ pub fn run_in_process(
     let gains = Gains::of(&prepared.design, &prepared.scenario);
     let mut engine = Engine::new(&prepared.scenario, &gains)?;
     let mut writer = csv.map(csv::CsvWriter::create).transpose()?;
-    let mut summary = SummaryBuilder::new(&prepared.scenario);
+    let mut summary = SummaryBuilder::new(&prepared.scenario)
+        .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
     let mut write_error = None;
     if let Some(r) = recorder.as_mut() {
         // The same handshake record as a distributed run (its run id says where it ran).

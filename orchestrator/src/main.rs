@@ -88,6 +88,15 @@ enum Command {
         #[command(flatten)]
         zenoh: runtime::ZenohArgs,
     },
+    /// What the controller buys on each plant fidelity: every scenario in-process with its
+    /// controller and with a passive pantograph (u = target_force), as a Markdown table.
+    Compare {
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// Also write the rows as JSON.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
     /// Write the run CSV (one row per step) of a recording.
     Export {
         recording: PathBuf,
@@ -581,6 +590,18 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     step: d.step,
                 }),
             }
+        }
+        Command::Compare { scenarios, json } => {
+            let paths: Vec<&Path> = scenarios.iter().map(PathBuf::as_path).collect();
+            let rows = orchestrator::compare::compare(&paths)?;
+            print!("{}", orchestrator::compare::table(&rows));
+            if let Some(path) = json {
+                write_file(
+                    &path,
+                    &serde_json::to_string_pretty(&rows).unwrap_or_default(),
+                )?;
+            }
+            Ok(())
         }
         Command::Export { recording, csv } => {
             let rec = Recording::open(&recording)?;

@@ -41,6 +41,9 @@ pub struct RecordingInfo<'a> {
     pub mode: &'a str,
 }
 
+/// Length of line the 3D view draws when spans vary (a stiffness map), m.
+const WIRE_WINDOW: f64 = 60.0;
+
 /// The Foxglove layout shipped in recordings/, attached to every recording.
 pub const FOXGLOVE_LAYOUT: &str = include_str!("../../recordings/foxglove-layout.json");
 
@@ -53,7 +56,9 @@ pub struct Recorder {
     step_ns: u64,
     path: PathBuf,
     /// The catenary of the run, for the wire drawn in the 3D view.
-    catenary: plant::catenary::TwoStiffness,
+    catenary: Box<dyn plant::catenary::Catenary>,
+    /// Length of line the 3D view draws the wire over.
+    window: f64,
     scene_every: u64,
     target_force: f64,
 }
@@ -197,6 +202,24 @@ impl Recorder {
                 })
                 .map_err(e)?;
         }
+        if let (Some(name), Some(data)) = (
+            &info.scenario.catenary.map,
+            &info.scenario.catenary.map_data,
+        ) {
+            writer
+                .attach(&mcap::Attachment {
+                    log_time: 0,
+                    create_time: 0,
+                    name: name.clone(),
+                    media_type: if name.ends_with(".csv") {
+                        "text/csv".into()
+                    } else {
+                        "application/toml".into()
+                    },
+                    data: data.as_bytes().into(),
+                })
+                .map_err(e)?;
+        }
         writer
             .attach(&mcap::Attachment {
                 log_time: 0,
@@ -213,7 +236,13 @@ impl Recorder {
             sequence: 0,
             step_ns: (h * 1e9).round() as u64,
             path: path.to_path_buf(),
-            catenary: plant::catenary::TwoStiffness::from_config(&info.scenario.catenary),
+            catenary: plant::build::catenary(info.scenario).map_err(|message| {
+                OrchestratorError::Recording {
+                    path: path.to_path_buf(),
+                    message,
+                }
+            })?,
+            window: info.scenario.catenary.span.unwrap_or(WIRE_WINDOW),
             scene_every: crate::scene::scene_every(h),
             target_force: info.scenario.controller.target_force,
         };
@@ -256,9 +285,9 @@ impl Recorder {
         if s.step % self.scene_every != 0 {
             return Ok(());
         }
-        let c = self.catenary;
-        let stiffness = |x: f64| plant::catenary::Catenary::stiffness(&c, x);
-        let scene = crate::scene::scene(s, self.step_ns, &stiffness, c.span);
+        let c = &self.catenary;
+        let stiffness = |x: f64| c.stiffness(x);
+        let scene = crate::scene::scene(s, self.step_ns, &stiffness, self.window);
         let tf = crate::scene::transforms(s, self.step_ns);
         let reference = protocol::wire::encode(&protocol::wire::pb::Reference {
             step: s.step,

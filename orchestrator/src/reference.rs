@@ -4,7 +4,6 @@
 //! within 0.1 N RMS.
 
 use nalgebra::SVector;
-use plant::catenary::{Catenary, TwoStiffness};
 use plant::Pantograph;
 use protocol::{ObserverGains, Scenario};
 
@@ -32,9 +31,15 @@ pub fn contact_force(
 ) -> Vec<f64> {
     let hold = actuation == Actuation::ZeroOrderHold;
     let p = Pantograph::from_config(&scenario.pantograph);
-    let cat = TwoStiffness::from_config(&scenario.catenary);
-    let speed = scenario.speed_mps();
-    let k0 = scenario.catenary.k0;
+    // The reference runs the scenario's bilateral plant; a scenario that does not build has
+    // no reference (the engine refuses it first).
+    let (Ok(cat), Ok(motion)) = (
+        plant::build::catenary(scenario),
+        plant::build::motion(scenario),
+    ) else {
+        return Vec::new();
+    };
+    let k0 = scenario.nominal_stiffness(gains.polytope.k_min, gains.polytope.k_max);
     let yd = scenario.controller.target_force;
     let gain = gains.controller.k;
     let poly = gains.polytope;
@@ -42,7 +47,7 @@ pub fn contact_force(
         -(gain[0] * zh[0] + gain[1] * zh[1] + gain[2] * zh[2] + gain[3] * zh[3] + gain[4] * w)
     };
     let f = |t: f64, x: &State, held: Option<f64>| -> State {
-        let k = cat.stiffness(speed * t);
+        let k = cat.stiffness(motion.position(t));
         let z = x.fixed_rows::<4>(0).into_owned();
         let zh = x.fixed_rows::<4>(4).into_owned();
         let w = x[8];
@@ -75,7 +80,7 @@ pub fn contact_force(
     let mut forces = Vec::with_capacity(n as usize + 1);
     for k in 0..=n {
         let t = k as f64 * h;
-        forces.push(cat.stiffness(speed * t) * x[0]);
+        forces.push(cat.stiffness(motion.position(t)) * x[0]);
         if k == n {
             break;
         }

@@ -25,6 +25,10 @@ pub struct Summary {
     pub mean_whole_periods: Option<f64>,
     pub whole_periods: u64,
     pub target: f64,
+    /// Samples (over the whole run) whose stiffness lies outside the design's [K̲, K̄], and the
+    /// first time it did: the run left what the design certifies.
+    pub outside_design_bounds: u64,
+    pub first_outside_t: Option<f64>,
 }
 
 /// Accumulates the statistics sample by sample (Welford's update: stable for long runs).
@@ -42,6 +46,9 @@ pub struct SummaryBuilder {
     lost: u64,
     periods_sum: f64,
     periods_n: u64,
+    bounds: Option<(f64, f64)>,
+    outside: u64,
+    first_outside: Option<f64>,
 }
 
 impl SummaryBuilder {
@@ -73,11 +80,26 @@ impl SummaryBuilder {
             lost: 0,
             periods_sum: 0.0,
             periods_n: 0,
+            bounds: None,
+            outside: 0,
+            first_outside: None,
         }
+    }
+
+    /// Also counts the samples whose stiffness leaves the design's bounds.
+    pub fn with_design_bounds(mut self, k_min: f64, k_max: f64) -> SummaryBuilder {
+        self.bounds = Some((k_min, k_max));
+        self
     }
 
     #[inline]
     pub fn add(&mut self, sample: &Sample) {
+        if let Some((lo, hi)) = self.bounds {
+            if !(lo..=hi).contains(&sample.k) {
+                self.outside += 1;
+                self.first_outside.get_or_insert(sample.t);
+            }
+        }
         // Window membership on the integer grid: t_k ≥ from up to half a step of round-off.
         if sample.t < self.from - 1e-9 {
             return;
@@ -125,6 +147,8 @@ impl SummaryBuilder {
                 .then(|| self.periods_sum / self.periods_n as f64),
             whole_periods: self.whole_periods,
             target: self.target,
+            outside_design_bounds: self.outside,
+            first_outside_t: self.first_outside,
         }
     }
 }
@@ -157,6 +181,12 @@ impl Summary {
                 self.whole_periods,
                 m,
                 m - self.target
+            ));
+        }
+        if let Some(t) = self.first_outside_t {
+            s.push_str(&format!(
+                "  WARNING: the stiffness left the design's bounds at {} samples (first at t = {t} s):\n  the run is outside what the design certifies (widen catenary.bounds_margin)\n",
+                self.outside_design_bounds
             ));
         }
         s

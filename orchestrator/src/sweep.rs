@@ -60,7 +60,10 @@ pub fn run(
     for &speed in speeds {
         for &gamma in gammas {
             let mut s: Scenario = base.scenario.clone();
-            s.train.speed_kmh = speed;
+            // A grid point runs at constant speed (it replaces any speed profile).
+            s.train.speed_kmh = Some(speed);
+            s.train.speed_profile = None;
+            s.train.speed_points = None;
             s.observer.gamma = gamma;
             s.validate(&base.path)?;
             let design = design::design(&s).map_err(|source| OrchestratorError::Design {
@@ -90,7 +93,7 @@ pub fn run(
                 let outcome =
                     distributed::run(case, &Participants::Services(a), None, None, |_| {}).map(
                         |r| SweepRow {
-                            speed_kmh: case.scenario.train.speed_kmh,
+                            speed_kmh: case.scenario.train.speed_kmh.unwrap_or(0.0),
                             gamma: case.scenario.observer.gamma,
                             summary: r.summary,
                             steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,

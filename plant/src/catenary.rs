@@ -26,12 +26,13 @@ pub struct TwoStiffness {
 }
 
 impl TwoStiffness {
-    pub fn from_config(c: &protocol::scenario::CatenaryConfig) -> Self {
-        TwoStiffness {
-            k0: c.k0,
-            v: c.v,
-            span: c.span,
-        }
+    /// The two-stiffness catenary of a scenario (None when K0, v or span is missing).
+    pub fn from_config(c: &protocol::scenario::CatenaryConfig) -> Option<Self> {
+        Some(TwoStiffness {
+            k0: c.k0?,
+            v: c.v?,
+            span: c.span?,
+        })
     }
 }
 

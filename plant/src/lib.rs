@@ -3,6 +3,7 @@
 //! Pure math ([`model`], [`catenary`], [`integrator`]) is kept apart from the co-simulation
 //! wrapper ([`participant`]) that hosts it.
 
+pub mod build;
 pub mod catenary;
 pub mod contact;
 pub mod integrator;

@@ -103,7 +103,7 @@ fn tool(command: Command) -> anyhow::Result<()> {
         Command::Serve { .. } => {}
         Command::Model { scenario } => {
             let s = protocol::Scenario::load(&scenario)?;
-            print!("{}", tools::describe_model(&s));
+            print!("{}", tools::describe_model(&s)?);
         }
         Command::Simulate {
             scenario,

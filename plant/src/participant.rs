@@ -9,7 +9,8 @@ use protocol::lifecycle::LifecycleState;
 use protocol::signals::PlantOutput;
 use protocol::{CoSimulation, Scenario, Snapshot, StepError};
 
-use crate::catenary::{Catenary, ConstantSpeed, TwoStiffness};
+use crate::catenary::Catenary;
+use crate::{Contact, SpeedProfile};
 use crate::integrator::rk4_step;
 use crate::model::Pantograph;
 
@@ -19,7 +20,8 @@ const NAME: &str = "plant";
 pub struct Plant {
     pantograph: Pantograph,
     catenary: Box<dyn Catenary>,
-    motion: ConstantSpeed,
+    motion: SpeedProfile,
+    contact: Contact,
     t0: f64,
     h: f64,
     substeps: u32,
@@ -30,22 +32,41 @@ pub struct Plant {
 }
 
 impl Plant {
-    /// Instantiates the plant of a scenario at its initial state (communication point 0).
-    pub fn new(scenario: &Scenario) -> Plant {
-        Plant::with_catenary(
+    /// Instantiates the plant of a scenario at its initial state (communication point 0): its
+    /// catenary model, train motion and contact.
+    pub fn new(scenario: &Scenario) -> Result<Plant, StepError> {
+        let setup = |message: String| StepError::Setup {
+            participant: NAME,
+            message,
+        };
+        let catenary = crate::build::catenary(scenario).map_err(setup)?;
+        let motion = crate::build::motion(scenario).map_err(setup)?;
+        Ok(Plant::with_parts(
             scenario,
-            Box::new(TwoStiffness::from_config(&scenario.catenary)),
-        )
+            catenary,
+            motion,
+            crate::build::contact(scenario),
+        ))
     }
 
-    /// Instantiates the plant of a scenario with a given catenary model.
+    /// The scenario's plant with another catenary (bilateral contact, the scenario's motion).
     pub fn with_catenary(scenario: &Scenario, catenary: Box<dyn Catenary>) -> Plant {
+        let motion =
+            crate::build::motion(scenario).unwrap_or(SpeedProfile::Constant { speed: 0.0 });
+        Plant::with_parts(scenario, catenary, motion, Contact::Bilateral)
+    }
+
+    pub fn with_parts(
+        scenario: &Scenario,
+        catenary: Box<dyn Catenary>,
+        motion: SpeedProfile,
+        contact: Contact,
+    ) -> Plant {
         Plant {
             pantograph: Pantograph::from_config(&scenario.pantograph),
             catenary,
-            motion: ConstantSpeed {
-                speed: scenario.speed_mps(),
-            },
+            motion,
+            contact,
             t0: 0.0,
             h: scenario.simulation.step,
             substeps: scenario.simulation.plant_substeps.max(1),
@@ -106,7 +127,7 @@ impl CoSimulation for Plant {
         PlantOutput {
             position,
             stiffness,
-            force: stiffness * self.state[0],
+            force: self.contact.force(stiffness, self.state[0]),
             state: self.state.into(),
         }
     }
@@ -130,12 +151,18 @@ impl CoSimulation for Plant {
         let dt = self.h / n as f64;
         let u = self.actuation;
         let pantograph = self.pantograph;
+        let contact = self.contact;
         let mut z = self.state;
         for j in 0..n {
             // Substep start time from the integer grid, not accumulated.
             let t = self.t0 + (step as f64 + j as f64 / n as f64) * self.h;
             z = rk4_step(
-                |tau, z| pantograph.derivative(z, self.stiffness_at(tau), u),
+                |tau, z| {
+                    // Out of contact (unilateral) the wire exerts nothing: the head is free.
+                    let k = self.stiffness_at(tau);
+                    let k = if contact.in_contact(k, z[0]) { k } else { 0.0 };
+                    pantograph.derivative(z, k, u)
+                },
                 t,
                 &z,
                 dt,

@@ -31,9 +31,14 @@ pub enum PlantError {
 }
 
 /// A(k), B, C(k) at both vertices with the open-loop eigenvalues.
-pub fn describe_model(scenario: &Scenario) -> String {
+pub fn describe_model(scenario: &Scenario) -> Result<String, PlantError> {
     let p = Pantograph::from_config(&scenario.pantograph);
-    let (lo, hi) = scenario.stiffness_bounds();
+    let (lo, hi) = crate::build::design_bounds(scenario).map_err(|message| {
+        StepError::Setup {
+            participant: "plant",
+            message,
+        }
+    })?;
     let poly = Polytope::new(lo, hi);
     let mut s = String::new();
     let _ = writeln!(s, "pantograph {p:?}");
@@ -56,7 +61,7 @@ pub fn describe_model(scenario: &Scenario) -> String {
         );
         let _ = writeln!(s, "  open-loop eigenvalues {}", eig.join(", "));
     }
-    s
+    Ok(s)
 }
 
 /// Reads an actuator series `t,u` (header line, one row per communication step from t = 0).
@@ -104,7 +109,7 @@ pub fn simulate_open_loop(
     scenario: &Scenario,
     actuation: &[f64],
 ) -> Result<Vec<PlantOutput>, PlantError> {
-    let mut plant = Plant::new(scenario);
+    let mut plant = Plant::new(scenario)?;
     plant.initialize()?;
     let mut out = Vec::with_capacity(actuation.len() + 1);
     out.push(plant.outputs());

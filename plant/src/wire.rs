@@ -13,7 +13,7 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     link.announce()?;
     let inst = link.instantiation()?;
     let scenario = &inst.scenario;
-    let mut plant = Plant::new(scenario);
+    let mut plant = Plant::new(scenario)?;
     plant.initialize()?;
     let run = link.run_id().to_string();
     let (input, output) = (

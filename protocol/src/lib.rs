@@ -41,6 +41,12 @@ pub enum ScenarioError {
         value: f64,
         allowed: String,
     },
+    #[error("{}: key `{key}`: {message}", file.display())]
+    Invalid {
+        file: PathBuf,
+        key: String,
+        message: String,
+    },
 }
 
 /// Errors a participant reports from its lifecycle calls (FMI status Error/Discard semantics).
@@ -63,6 +69,11 @@ pub enum StepError {
         participant: &'static str,
         quantity: &'static str,
         step: u64,
+    },
+    #[error("{participant}: cannot set up: {message}")]
+    Setup {
+        participant: &'static str,
+        message: String,
     },
     #[error("{participant}: state snapshot has {got} values, expected {expected}")]
     BadSnapshot {

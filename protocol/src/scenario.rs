@@ -46,26 +46,82 @@ pub struct PantographConfig {
 pub enum CatenaryModel {
     /// Eq. (2): k(s) = K0 (1 + v cos(2π s / L)).
     TwoStiffness,
+    /// Stiffness as a function of position along a line of many spans, from a map file.
+    SpatialMap,
+}
+
+/// How the head meets the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactModel {
+    /// The paper: y = k·x1, which may go negative (the wire pulls the head).
+    #[default]
+    Bilateral,
+    /// y = max(0, k·x1): the head leaves the wire when the force would be negative.
+    Unilateral,
+}
+
+impl ContactModel {
+    fn is_bilateral(&self) -> bool {
+        *self == ContactModel::Bilateral
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CatenaryConfig {
     pub model: CatenaryModel,
-    /// Mean equivalent stiffness, N/m.
-    #[serde(rename = "K0")]
-    pub k0: f64,
-    /// Stiffness variation coefficient, in [0, 1).
-    pub v: f64,
-    /// Span length, m.
-    pub span: f64,
+    /// Mean equivalent stiffness, N/m (two-stiffness; for a map, the observer's nominal
+    /// stiffness, by default the middle of the design bounds).
+    #[serde(rename = "K0", default, skip_serializing_if = "Option::is_none")]
+    pub k0: Option<f64>,
+    /// Stiffness variation coefficient, in [0, 1) (two-stiffness).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v: Option<f64>,
+    /// Span length, m (two-stiffness).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub span: Option<f64>,
+    /// Stiffness map file (spatial-map): `.toml` (structural) or `.csv` (`s,k` samples), relative
+    /// to the scenario file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<String>,
+    /// The map file's text. Filled in when the scenario is loaded, so that the scenario a run
+    /// records and sends to its participants is self-contained.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map_data: Option<String>,
+    /// Relative margin added on both sides of the stiffness range the route sees, for the
+    /// design's vertices (spatial-map; default 0.05).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds_margin: Option<f64>,
+    #[serde(default, skip_serializing_if = "ContactModel::is_bilateral")]
+    pub contact: ContactModel,
+}
+
+/// Default design margin around a map's stiffness range.
+pub const DEFAULT_BOUNDS_MARGIN: f64 = 0.05;
+
+/// What a speed profile's points are given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProfileAxis {
+    /// Points (t s, v km/h): speed linear in time between them.
+    Time,
+    /// Points (s m, v km/h): speed linear in position between them.
+    Position,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
     /// Constant train speed, km/h.
-    pub speed_kmh: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_kmh: Option<f64>,
+    /// A piecewise-linear speed profile instead: over time or over position.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_profile: Option<ProfileAxis>,
+    /// The profile's points [t s or s m, v km/h], strictly increasing in the first value.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_points: Option<Vec<[f64; 2]>>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -138,7 +194,24 @@ impl Scenario {
             file: path.to_path_buf(),
             source,
         })?;
-        Scenario::from_toml_str(&text, path)
+        let mut scenario = Scenario::from_toml_str(&text, path)?;
+        if let (Some(map), None) = (&scenario.catenary.map, &scenario.catenary.map_data) {
+            let file = scenario.map_path(path).unwrap_or_else(|| map.into());
+            let data = std::fs::read_to_string(&file).map_err(|e| ScenarioError::Invalid {
+                file: path.to_path_buf(),
+                key: "catenary.map".into(),
+                message: format!("cannot read {}: {e}", file.display()),
+            })?;
+            scenario.catenary.map_data = Some(data);
+        }
+        Ok(scenario)
+    }
+
+    /// Where the map file of a scenario loaded from `scenario_file` is.
+    pub fn map_path(&self, scenario_file: &Path) -> Option<std::path::PathBuf> {
+        let map = self.catenary.map.as_ref()?;
+        let dir = scenario_file.parent().unwrap_or(Path::new(""));
+        Some(dir.join(map))
     }
 
     /// Parses and validates scenario text; `file` is used in error messages only.
@@ -154,9 +227,9 @@ impl Scenario {
         toml::to_string(self).unwrap_or_default()
     }
 
-    /// Train speed in m/s.
-    pub fn speed_mps(&self) -> f64 {
-        self.train.speed_kmh / 3.6
+    /// Constant train speed in m/s (None for a speed profile).
+    pub fn speed_mps(&self) -> Option<f64> {
+        self.train.speed_kmh.map(|v| v / 3.6)
     }
 
     /// Number of communication steps N = duration / step (the run has N + 1 samples, k = 0..N).
@@ -164,16 +237,28 @@ impl Scenario {
         (self.simulation.duration / self.simulation.step).round() as u64
     }
 
-    /// Stiffness bounds [K̲, K̄] of the two-stiffness catenary, N/m.
-    pub fn stiffness_bounds(&self) -> (f64, f64) {
+    /// Stiffness bounds [K̲, K̄] of the two-stiffness catenary, N/m (None for a map: its
+    /// bounds come from the map over the route).
+    pub fn stiffness_bounds(&self) -> Option<(f64, f64)> {
         let c = &self.catenary;
-        (c.k0 * (1.0 - c.v), c.k0 * (1.0 + c.v))
+        match (c.model, c.k0, c.v) {
+            (CatenaryModel::TwoStiffness, Some(k0), Some(v)) => {
+                Some((k0 * (1.0 - v), k0 * (1.0 + v)))
+            }
+            _ => None,
+        }
     }
 
-    /// Catenary period in seconds (span / speed), when the train moves.
+    /// Catenary period in seconds (span / speed): a two-stiffness line at constant speed.
     pub fn catenary_period(&self) -> Option<f64> {
-        let v = self.speed_mps();
-        (v > 0.0).then(|| self.catenary.span / v)
+        let v = self.speed_mps()?;
+        let span = self.catenary.span?;
+        (v > 0.0 && self.catenary.model == CatenaryModel::TwoStiffness).then(|| span / v)
+    }
+
+    /// The observer's nominal stiffness K0: the scenario's, else the middle of the bounds.
+    pub fn nominal_stiffness(&self, k_min: f64, k_max: f64) -> f64 {
+        self.catenary.k0.unwrap_or(0.5 * (k_min + k_max))
     }
 
     /// Checks every value against its allowed range.
@@ -188,13 +273,85 @@ impl Scenario {
         check.finite_array("pantograph.initial_state", &p.initial_state)?;
 
         let c = &self.catenary;
-        check.positive("catenary.K0", c.k0, "N/m")?;
-        if !(c.v.is_finite() && (0.0..1.0).contains(&c.v)) {
-            return Err(check.range("catenary.v", c.v, "0 <= v < 1 (dimensionless)"));
+        if let Some(k0) = c.k0 {
+            check.positive("catenary.K0", k0, "N/m")?;
         }
-        check.positive("catenary.span", c.span, "m")?;
+        match c.model {
+            CatenaryModel::TwoStiffness => {
+                for (key, present) in [
+                    ("catenary.K0", c.k0.is_some()),
+                    ("catenary.v", c.v.is_some()),
+                    ("catenary.span", c.span.is_some()),
+                ] {
+                    if !present {
+                        return Err(check.invalid(key, "required for model = \"two-stiffness\""));
+                    }
+                }
+                for (key, present) in [
+                    ("catenary.map", c.map.is_some() || c.map_data.is_some()),
+                    ("catenary.bounds_margin", c.bounds_margin.is_some()),
+                ] {
+                    if present {
+                        return Err(check.invalid(key, "only for model = \"spatial-map\""));
+                    }
+                }
+                let v = c.v.unwrap_or(0.0);
+                if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+                    return Err(check.range("catenary.v", v, "0 <= v < 1 (dimensionless)"));
+                }
+                check.positive("catenary.span", c.span.unwrap_or(0.0), "m")?;
+            }
+            CatenaryModel::SpatialMap => {
+                if c.map.is_none() {
+                    return Err(check.invalid(
+                        "catenary.map",
+                        "required for model = \"spatial-map\" (a .toml or .csv stiffness map)",
+                    ));
+                }
+                for (key, present) in [("catenary.v", c.v.is_some()), ("catenary.span", c.span.is_some())] {
+                    if present {
+                        return Err(check.invalid(key, "only for model = \"two-stiffness\" (a map has its own spans)"));
+                    }
+                }
+                if let Some(m) = c.bounds_margin {
+                    if !(m.is_finite() && (0.0..1.0).contains(&m)) {
+                        return Err(check.range("catenary.bounds_margin", m, "0 <= margin < 1 (fraction)"));
+                    }
+                }
+            }
+        }
 
-        check.non_negative("train.speed_kmh", self.train.speed_kmh, "km/h")?;
+        let t = &self.train;
+        match (t.speed_kmh, t.speed_profile, &t.speed_points) {
+            (Some(v), None, None) => check.non_negative("train.speed_kmh", v, "km/h")?,
+            (None, Some(axis), Some(points)) => {
+                if points.is_empty() {
+                    return Err(check.invalid("train.speed_points", "at least one [x, v] point"));
+                }
+                for (i, [x, v]) in points.iter().enumerate() {
+                    let key = format!("train.speed_points[{i}]");
+                    check.finite(&key, *x, "s or m")?;
+                    if axis == ProfileAxis::Position {
+                        check.positive(&key, *v, "km/h: a speed profile over position needs v > 0")?;
+                    } else {
+                        check.non_negative(&key, *v, "km/h")?;
+                    }
+                    if i > 0 && *x <= points[i - 1][0] {
+                        return Err(check.range(
+                            &key,
+                            *x,
+                            &format!("greater than the previous point's {}", points[i - 1][0]),
+                        ));
+                    }
+                }
+            }
+            _ => {
+                return Err(check.invalid(
+                    "train",
+                    "give either speed_kmh, or speed_profile (\"time\" | \"position\") with speed_points",
+                ))
+            }
+        }
 
         let k = &self.controller;
         check.non_negative("controller.alpha", k.alpha, "1/s")?;
@@ -263,6 +420,14 @@ impl Checker<'_> {
             key: key.to_string(),
             value,
             allowed: allowed.to_string(),
+        }
+    }
+
+    fn invalid(&self, key: &str, message: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.to_path_buf(),
+            key: key.to_string(),
+            message: message.to_string(),
         }
     }
 
@@ -383,12 +548,12 @@ mod tests {
         let s = parse(PAPER).unwrap();
         assert_eq!(s.pantograph.m1, 8.0);
         assert_eq!(s.pantograph.k1, 10000.0);
-        assert_eq!(s.catenary.k0, 3600.0);
+        assert_eq!(s.catenary.k0, Some(3600.0));
         assert_eq!(s.catenary.model, CatenaryModel::TwoStiffness);
         assert_eq!(s.observer.form, ObserverForm::Paper);
         assert_eq!(s.steps(), 5000);
-        assert_eq!(s.stiffness_bounds(), (1800.0, 5400.0));
-        assert!((s.speed_mps() - 83.333_333_333_333_33).abs() < 1e-12);
+        assert_eq!(s.stiffness_bounds(), Some((1800.0, 5400.0)));
+        assert!((s.speed_mps().unwrap() - 83.333_333_333_333_33).abs() < 1e-12);
     }
 
     #[test]

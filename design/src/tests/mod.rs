@@ -43,7 +43,7 @@ fn dynamic<const N: usize>(m: nalgebra::SMatrix<f64, N, N>) -> nalgebra::DMatrix
 }
 
 fn stiffness_grid(s: &Scenario, n: usize) -> Vec<f64> {
-    let (lo, hi) = s.stiffness_bounds();
+    let (lo, hi) = s.stiffness_bounds().unwrap();
     (0..n)
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .collect()
@@ -86,7 +86,7 @@ fn gain_is_half_g_transpose_x_inverse() {
 
 fn observer_error_matrix(s: &Scenario, gains: &ObserverGains, k: f64) -> Matrix4<f64> {
     let p = Pantograph::from_config(&s.pantograph);
-    let (lo, hi) = s.stiffness_bounds();
+    let (lo, hi) = s.stiffness_bounds().unwrap();
     let e1 = nalgebra::RowVector4::new(1.0, 0.0, 0.0, 0.0);
     match gains {
         ObserverGains::Paper([l1, l2]) => {
@@ -94,7 +94,7 @@ fn observer_error_matrix(s: &Scenario, gains: &ObserverGains, k: f64) -> Matrix4
             let l = Vector4::from(*l1) * mu1 + Vector4::from(*l2) * (1.0 - mu1);
             p.a(k) - l * e1 * k
         }
-        ObserverGains::Normalized(l) => p.a(k) - Vector4::from(*l) * e1 * s.catenary.k0,
+        ObserverGains::Normalized(l) => p.a(k) - Vector4::from(*l) * e1 * s.catenary.k0.unwrap(),
     }
 }
 
@@ -102,7 +102,7 @@ fn observer_error_matrix(s: &Scenario, gains: &ObserverGains, k: f64) -> Matrix4
 fn paper_observer_decays_at_gamma_at_the_vertices() {
     let s = paper();
     let d = design(&s).unwrap();
-    let (lo, hi) = s.stiffness_bounds();
+    let (lo, hi) = s.stiffness_bounds().unwrap();
     for k in [lo, hi] {
         for re in real_parts(dynamic(observer_error_matrix(&s, &d.observer.gains, k))) {
             assert!(re <= -s.observer.gamma, "Re λ = {re} at vertex k = {k}");
@@ -150,6 +150,7 @@ fn unreachable_observer_rate_is_refused_not_returned() {
             assert!(lmi.contains("(14)"), "{lmi}");
         }
         Err(DesignError::Check(c)) => assert_eq!(c.design, "observer"),
+        Err(e @ DesignError::Scenario { .. }) => panic!("{e}"),
         Ok(d) => panic!("expected a refusal, got {:?}", d.observer.gains),
     }
 }
@@ -178,6 +179,7 @@ fn infeasible_controller_region_is_reported_with_the_lmi() {
             assert!(lmi.contains("(10)"), "{lmi}");
         }
         Err(DesignError::Check(c)) => assert_eq!(c.design, "controller"),
+        Err(e @ DesignError::Scenario { .. }) => panic!("{e}"),
         Ok(_) => panic!("a one-wide region must not be met"),
     }
 }

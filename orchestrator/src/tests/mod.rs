@@ -82,12 +82,12 @@ fn sampled_data_loop_tracks_the_continuous_loop_within_a_tenth_of_a_newton() {
     let mut cases = Vec::new();
     for speed in [120.0, 250.0, 350.0] {
         let mut s = paper();
-        s.train.speed_kmh = speed;
+        s.train.speed_kmh = Some(speed);
         cases.push(s);
     }
     let mut s = paper();
     s.observer.form = ObserverForm::Normalized;
-    s.train.speed_kmh = 280.0;
+    s.train.speed_kmh = Some(280.0);
     cases.push(s);
     let mut s = paper();
     s.pantograph.initial_state = [0.01, 0.0, 0.02, 0.0];
@@ -97,9 +97,9 @@ fn sampled_data_loop_tracks_the_continuous_loop_within_a_tenth_of_a_newton() {
     let mut s = paper();
     s.pantograph.m1 = 6.0;
     s.pantograph.b2 = 50.0;
-    s.catenary.k0 = 4000.0;
-    s.catenary.v = 0.3;
-    s.catenary.span = 55.0;
+    s.catenary.k0 = Some(4000.0);
+    s.catenary.v = Some(0.3);
+    s.catenary.span = Some(55.0);
     s.observer.gamma = 30.0;
     cases.push(s);
     for s in cases {
@@ -107,7 +107,7 @@ fn sampled_data_loop_tracks_the_continuous_loop_within_a_tenth_of_a_newton() {
         let y: Vec<f64> = samples.iter().map(|x| x.y).collect();
         let continuous = reference::contact_force(&s, &gains, 50, Actuation::Continuous);
         let held = reference::contact_force(&s, &gains, 50, Actuation::ZeroOrderHold);
-        let label = format!("speed {} form {:?}", s.train.speed_kmh, s.observer.form);
+        let label = format!("speed {:?} form {:?}", s.train.speed_kmh, s.observer.form);
         let whole = rms_difference(&y, &continuous, 0);
         let window = rms_difference(&y, &continuous, 2000);
         assert!(

@@ -13,8 +13,8 @@ fn static_equilibrium_under_constant_force() {
     // With u constant the plant settles where the head spring balances k1 and k:
     // frame: u = (b2 ẋ2 = 0) + k·x1 (whole chain carries u), so y = k·x1 → u on average.
     let mut s = paper();
-    s.train.speed_kmh = 0.0; // frozen stiffness k = K0(1 + v)
-    let mut plant = Plant::new(&s);
+    s.train.speed_kmh = Some(0.0); // frozen stiffness k = K0(1 + v)
+    let mut plant = Plant::new(&s).unwrap();
     plant.initialize().unwrap();
     plant.set_inputs(&100.0);
     for k in 0..40_000 {
@@ -29,7 +29,7 @@ fn static_equilibrium_under_constant_force() {
 
 #[test]
 fn refuses_the_wrong_step_and_steps_before_initialisation() {
-    let mut plant = Plant::new(&paper());
+    let mut plant = Plant::new(&paper()).unwrap();
     assert!(matches!(
         plant.do_step(0),
         Err(StepError::WrongState { .. })
@@ -47,7 +47,7 @@ fn refuses_the_wrong_step_and_steps_before_initialisation() {
 
 #[test]
 fn snapshot_restores_the_trajectory_bit_for_bit() {
-    let mut plant = Plant::new(&paper());
+    let mut plant = Plant::new(&paper()).unwrap();
     plant.initialize().unwrap();
     for k in 0..100 {
         plant.set_inputs(&((k as f64).sin() * 50.0));

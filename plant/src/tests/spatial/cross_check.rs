@@ -72,7 +72,7 @@ fn plant_under_a_cosine_map_reproduces_the_paper_plant() {
         Path::new("paper.toml"),
     )
     .unwrap();
-    let mut paper = Plant::new(&scenario);
+    let mut paper = Plant::new(&scenario).unwrap();
     let mut spatial = Plant::with_catenary(&scenario, Box::new(cosine_map(20)));
     paper.initialize().unwrap();
     spatial.initialize().unwrap();

@@ -1,0 +1,76 @@
+//! A scenario's plant fidelity: which catenary, how the train moves, how the head meets the
+//! wire, and the stiffness bounds the design must cover on the run's route.
+
+use std::path::Path;
+
+use protocol::scenario::{CatenaryModel, ContactModel, ProfileAxis, DEFAULT_BOUNDS_MARGIN};
+use protocol::Scenario;
+
+use crate::catenary::{Catenary, TwoStiffness};
+use crate::spatial::{MapFormat, SpatialMap};
+use crate::{Contact, SpeedProfile};
+
+/// The catenary the scenario selects (`catenary.model`).
+pub fn catenary(s: &Scenario) -> Result<Box<dyn Catenary>, String> {
+    let c = &s.catenary;
+    match c.model {
+        CatenaryModel::TwoStiffness => match TwoStiffness::from_config(c) {
+            Some(t) => Ok(Box::new(t)),
+            None => Err("catenary: K0, v and span are required for two-stiffness".into()),
+        },
+        CatenaryModel::SpatialMap => Ok(Box::new(spatial_map(s)?)),
+    }
+}
+
+/// The stiffness map of a spatial-map scenario, from the map text the scenario carries.
+pub fn spatial_map(s: &Scenario) -> Result<SpatialMap, String> {
+    let c = &s.catenary;
+    let name = c.map.as_deref().unwrap_or("map");
+    let text = c.map_data.as_deref().ok_or_else(|| {
+        format!("catenary.map: the map {name} was not loaded with the scenario")
+    })?;
+    let path = Path::new(name);
+    let format = MapFormat::of(path).map_err(|e| e.to_string())?;
+    SpatialMap::from_text(text, format, path).map_err(|e| e.to_string())
+}
+
+/// The train's motion (`train.speed_kmh` or `train.speed_profile` + `speed_points`), in m/s.
+pub fn motion(s: &Scenario) -> Result<SpeedProfile, String> {
+    let t = &s.train;
+    let result = match (t.speed_kmh, t.speed_profile, &t.speed_points) {
+        (Some(v), _, _) => SpeedProfile::constant(v / 3.6),
+        (None, Some(axis), Some(points)) => {
+            let points: Vec<(f64, f64)> = points.iter().map(|[x, v]| (*x, v / 3.6)).collect();
+            match axis {
+                ProfileAxis::Time => SpeedProfile::in_time(&points),
+                ProfileAxis::Position => SpeedProfile::in_position(&points),
+            }
+        }
+        _ => return Err("train: no speed given".into()),
+    };
+    result.map_err(|e| format!("train.speed_points: {e}"))
+}
+
+pub fn contact(s: &Scenario) -> Contact {
+    match s.catenary.contact {
+        ContactModel::Bilateral => Contact::Bilateral,
+        ContactModel::Unilateral => Contact::Unilateral,
+    }
+}
+
+/// Positions [s(0), s(duration)] the run visits.
+pub fn route(s: &Scenario) -> Result<(f64, f64), String> {
+    Ok(motion(s)?.route(s.simulation.duration))
+}
+
+/// The stiffness bounds [K̲, K̄] the design must cover: eq. (2)'s for two-stiffness; for a map,
+/// the range over the route widened by `catenary.bounds_margin` on both sides.
+pub fn design_bounds(s: &Scenario) -> Result<(f64, f64), String> {
+    if let Some(bounds) = s.stiffness_bounds() {
+        return Ok(bounds);
+    }
+    let (s0, s1) = route(s)?;
+    let (lo, hi) = catenary(s)?.stiffness_bounds_over(s0, s1);
+    let m = s.catenary.bounds_margin.unwrap_or(DEFAULT_BOUNDS_MARGIN);
+    Ok((lo * (1.0 - m), hi * (1.0 + m)))
+}
