@@ -93,3 +93,38 @@ fn participant_without_an_orchestrator_gives_up_with_a_message() {
         "{err}"
     );
 }
+
+#[test]
+fn map_generate_is_reproducible_and_a_bad_map_is_refused_by_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let generate = |out: &str, seed: &str| {
+        let o = Command::new(BIN)
+            .args(["map", "generate", "--spans", "6", "--span-length", "55..65"])
+            .args(["--droppers", "9", "--seed", seed, out])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(dir.path().join(out)).unwrap()
+    };
+    assert_eq!(generate("a.toml", "7"), generate("b.toml", "7"));
+    assert_ne!(generate("a.toml", "7"), generate("c.toml", "8"));
+    let plot = Command::new(BIN)
+        .args(["map", "plot", "a.toml", "k.png"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(plot.status.success(), "{}", String::from_utf8_lossy(&plot.stderr));
+    assert!(std::fs::metadata(dir.path().join("k.png")).unwrap().len() > 1000);
+
+    std::fs::write(dir.path().join("bad.csv"), "s,k\n0,3000\n1,3000\n1,2000\n").unwrap();
+    let bad = Command::new(BIN)
+        .args(["map", "plot", "bad.csv", "bad.png"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.csv:4"), "{err}");
+    assert!(!dir.path().join("bad.png").exists());
+}

@@ -263,38 +263,6 @@ fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
     }
 }
 
-/// The processes whose command line contains `needle`.
-fn processes_with(needle: &str) -> Vec<i32> {
-    fs::read_dir("/proc")
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<i32>().ok())
-        .filter(|pid| {
-            fs::read(format!("/proc/{pid}/cmdline"))
-                .map(|c| String::from_utf8_lossy(&c).contains(needle))
-                .unwrap_or(false)
-        })
-        .collect()
-}
-
-/// Waits until process `pid` (not our child) exits, through a pidfd; false after `timeout`.
-fn await_exit(pid: i32, timeout: std::time::Duration) -> bool {
-    // SAFETY: plain syscalls on a pid and the fd they return.
-    unsafe {
-        let fd = libc::syscall(libc::SYS_pidfd_open, pid, 0) as i32;
-        if fd < 0 {
-            return true; // already gone
-        }
-        let mut p = libc::pollfd {
-            fd,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        let n = libc::poll(&mut p, 1, timeout.as_millis() as i32);
-        libc::close(fd);
-        n == 1
-    }
-}
-
 #[test]
 fn a_killed_distributed_orchestrator_leaves_a_readable_file_and_no_participants() {
     let _serial = common::one_at_a_time();
@@ -324,12 +292,12 @@ fn a_killed_distributed_orchestrator_leaves_a_readable_file_and_no_participants(
     use std::os::unix::process::ExitStatusExt;
     assert_eq!(status.signal(), Some(9), "the run must die by SIGKILL");
     // Its participants notice that the orchestrator left and end on their own.
-    let left = processes_with(&format!("local-{pid}-"));
+    let left = common::processes_with(&format!("local-{pid}-"));
     assert!(left.len() <= 3, "{left:?}");
     let started = std::time::Instant::now();
     for p in &left {
         assert!(
-            await_exit(*p, std::time::Duration::from_secs(10)),
+            common::await_exit(*p, std::time::Duration::from_secs(10)),
             "participant {p} still runs 10 s after the orchestrator died"
         );
     }

@@ -25,6 +25,7 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {
+        link.step_reached(k);
         let bytes = link.next(&observer_key, "the observer's zhat_k")?;
         let e: pb::ObserverOutput = expect_step(
             &bytes,

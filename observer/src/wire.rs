@@ -28,6 +28,7 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {
+        link.step_reached(k);
         let bytes = link.next(&plant_key, "the plant's y_k")?;
         let p: pb::PlantOutput =
             expect_step(&bytes, Role::Plant, &plant_key, k, |m: &pb::PlantOutput| {

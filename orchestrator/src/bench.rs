@@ -151,6 +151,7 @@ pub fn distributed(
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
         lowlatency: false,
+        fault: None,
     };
     let path = std::env::temp_dir().join(format!(
         "pac-bench-{}-{}.mcap",

@@ -32,6 +32,8 @@ pub enum Participants {
         bin_dir: PathBuf,
         timeout: f64,
         lowlatency: bool,
+        /// Fault injection for tests: this participant kills itself at this step.
+        fault: Option<(Role, u64)>,
     },
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
@@ -81,6 +83,7 @@ impl Children {
         connect: &str,
         timeout: f64,
         lowlatency: bool,
+        fault: Option<(Role, u64)>,
         link: &Link,
     ) -> Result<Children, OrchestratorError> {
         let specs = Role::PARTICIPANTS
@@ -102,6 +105,9 @@ impl Children {
                 .collect();
                 if lowlatency {
                     args.push("--lowlatency".into());
+                }
+                if let Some((_, step)) = fault.filter(|(r, _)| r == role) {
+                    args.extend(["--kill-self-at-step".into(), step.to_string()]);
                 }
                 (*role, bin_dir.join(role.name()), args)
             })
@@ -135,7 +141,8 @@ impl Children {
                 let code = child.wait().ok().and_then(|s| s.code());
                 if !finished.load(Ordering::SeqCst) {
                     let how = code.map_or("was killed".to_string(), |c| format!("exited with {c}"));
-                    reporter.report(0, &format!("the process {how} during the run"));
+                    // The step is not known here; the orchestrator's step loop fills it in.
+                    reporter.report(UNKNOWN_STEP, &format!("the process {how} during the run"));
                 }
                 let _ = tx.send((role, code));
             }));
@@ -209,6 +216,7 @@ pub fn run(
             bin_dir,
             timeout,
             lowlatency,
+            fault,
         } => {
             let run = format!("local-{}-{}", std::process::id(), unique_suffix());
             let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
@@ -219,17 +227,18 @@ pub fn run(
                 lowlatency: *lowlatency,
                 ..ZenohArgs::default()
             };
-            (args, Some((bin_dir.clone(), endpoint)))
+            (args, Some((bin_dir.clone(), endpoint, *fault)))
         }
     };
     let mut link = Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
     let children = match &local {
-        Some((bin_dir, endpoint)) => Some(Children::participants(
+        Some((bin_dir, endpoint, fault)) => Some(Children::participants(
             bin_dir,
             &args.run,
             endpoint,
             args.timeout,
             args.lowlatency,
+            *fault,
             &link,
         )?),
         None => None,
@@ -269,6 +278,8 @@ pub fn run(
             })
         }
         Err(e) => {
+            // A failure seen before the step loop (during the handshake) is one at step 0.
+            let e = during_step(e, 0);
             let _ = link.control(pb::control::Command::Terminate, &e.to_string());
             drop(children);
             link.close();
@@ -403,8 +414,10 @@ fn drive(
     let mut summary = SummaryBuilder::new(scenario)
         .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
     let (n, h) = (scenario.steps(), scenario.simulation.step);
+    // A participant's failure: reported once every step that fully arrived is recorded.
+    let mut failed: Option<RuntimeError> = None;
     for k in 0..=n {
-        let p_bytes = link.next(&outputs[0], "the plant's outputs")?;
+        let p_bytes = fetch(link, &outputs[0], "the plant's outputs", k, &mut failed)?;
         let p: pb::PlantOutput = expect_step(
             &p_bytes,
             Role::Plant,
@@ -412,7 +425,7 @@ fn drive(
             k,
             |m: &pb::PlantOutput| m.step,
         )?;
-        let o_bytes = link.next(&outputs[1], "the observer's outputs")?;
+        let o_bytes = fetch(link, &outputs[1], "the observer's outputs", k, &mut failed)?;
         let o: pb::ObserverOutput = expect_step(
             &o_bytes,
             Role::Observer,
@@ -420,7 +433,7 @@ fn drive(
             k,
             |m: &pb::ObserverOutput| m.step,
         )?;
-        let c_bytes = link.next(&outputs[2], "the controller's outputs")?;
+        let c_bytes = fetch(link, &outputs[2], "the controller's outputs", k, &mut failed)?;
         let c: pb::ControllerOutput = expect_step(
             &c_bytes,
             Role::Controller,
@@ -482,6 +495,62 @@ fn record(
             .message(topic, step, bytes)
             .map_err(|e| RuntimeError::Zenoh(e.to_string())),
         None => Ok(()),
+    }
+}
+
+/// How long the orchestrator still collects in-flight outputs after a participant failed.
+const FAILURE_GRACE: Duration = Duration::from_millis(300);
+
+/// The next output on `key` for step k. After a failure only what already arrived is taken;
+/// the failure is returned at the first step that is missing.
+fn fetch(
+    link: &mut Link,
+    key: &str,
+    what: &str,
+    k: u64,
+    failed: &mut Option<RuntimeError>,
+) -> Result<Vec<u8>, RuntimeError> {
+    if failed.is_none() {
+        match link.next(key, what) {
+            Ok(bytes) => return Ok(bytes),
+            Err(e @ (RuntimeError::Lost { .. } | RuntimeError::Failure { .. })) => {
+                // The survivors' outputs of the last steps may still be on the wire.
+                link.drain_for(FAILURE_GRACE);
+                *failed = Some(e);
+            }
+            Err(e) => return Err(during_step(e, k)),
+        }
+    }
+    match link.take_pending(key) {
+        Some(bytes) => Ok(bytes),
+        None => Err(during_step(
+            failed.take().unwrap_or(RuntimeError::Zenoh(format!("no message on {key}"))),
+            k,
+        )),
+    }
+}
+
+/// Marks a failure whose step the reporter did not know (a child's exit seen by its watcher).
+pub(crate) const UNKNOWN_STEP: u64 = u64::MAX;
+
+/// A participant lost or failed while the orchestrator waited for step k: name the step.
+fn during_step(e: RuntimeError, k: u64) -> RuntimeError {
+    match e {
+        RuntimeError::Lost { role } => RuntimeError::Failure {
+            role,
+            step: k,
+            message: "left the run (its session closed: killed, crashed or cut off)".into(),
+        },
+        RuntimeError::Failure {
+            role,
+            step: UNKNOWN_STEP,
+            message,
+        } => RuntimeError::Failure {
+            role,
+            step: k,
+            message,
+        },
+        other => other,
     }
 }
 

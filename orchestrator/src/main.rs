@@ -46,9 +46,9 @@ enum Command {
         /// Also write the run summary as JSON.
         #[arg(long, value_name = "FILE")]
         summary_json: Option<PathBuf>,
-        /// Fault injection for tests: SIGKILL this process once the run passes this step.
-        #[arg(long, hide = true, value_name = "STEP")]
-        kill_self_at_step: Option<u64>,
+        /// Fault injection for tests: SIGKILL participant ROLE when it reaches STEP.
+        #[arg(long, hide = true, value_name = "ROLE:STEP")]
+        kill_participant: Option<String>,
         /// Record to this MCAP file (default recordings/<scenario>-<UTC time>.mcap).
         #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
         record: Option<PathBuf>,
@@ -216,8 +216,17 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             summary_json,
             record,
             no_record,
-            kill_self_at_step,
+            kill_participant,
         } => {
+            // --kill-self-at-step (hidden, shared with the participants): this process dies.
+            let kill_self_at_step = zenoh.kill_self_at_step;
+            let fault = kill_participant
+                .as_deref()
+                .and_then(|f| f.split_once(':'))
+                .and_then(|(role, step)| {
+                    let role = Role::PARTICIPANTS.into_iter().find(|r| r.name() == role)?;
+                    Some((role, step.parse::<u64>().ok()?))
+                });
             let prepared = orchestrator::prepare(&scenario)?;
             let mode = if in_process {
                 "in-process"
@@ -280,6 +289,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                         bin_dir: distributed::default_bin_dir(),
                         timeout: zenoh.timeout,
                         lowlatency: zenoh.lowlatency,
+                        fault,
                     }
                 };
                 let run = distributed::run(

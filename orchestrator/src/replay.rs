@@ -128,6 +128,7 @@ pub fn rerun(
             bin_dir: distributed::default_bin_dir(),
             timeout: 30.0,
             lowlatency: false,
+            fault: None,
         };
         distributed::run(
             &prepared,

@@ -232,5 +232,26 @@ mod tests {
         assert_eq!(r.contact_loss_percent, 25.0);
         // 3 s window at 0.78 s per span: 3 whole periods.
         assert_eq!(r.whole_periods, 3);
+        assert_eq!(r.outside_design_bounds, 0, "no bounds given, nothing counted");
+    }
+
+    #[test]
+    fn samples_outside_the_design_bounds_are_counted_over_the_whole_run() {
+        let s = protocol::Scenario::from_toml_str(
+            include_str!("../../scenarios/paper.toml"),
+            std::path::Path::new("paper.toml"),
+        )
+        .unwrap();
+        let mut b = SummaryBuilder::new(&s).with_design_bounds(1800.0, 5400.0);
+        for (t, k) in [(0.5, 1700.0), (1.0, 3000.0), (2.5, 5400.0), (3.0, 5400.5)] {
+            b.add(&Sample {
+                k,
+                ..sample(t, 100.0)
+            });
+        }
+        let r = b.finish();
+        assert_eq!(r.outside_design_bounds, 2);
+        assert_eq!(r.first_outside_t, Some(0.5));
+        assert!(r.to_text().contains("left the design's bounds at 2 samples"));
     }
 }

@@ -26,6 +26,7 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     link.declare_token(&keys::started(&run))?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);
     for k in 0..=n {
+        link.step_reached(k);
         let o = plant.outputs();
         let message = pb::PlantOutput {
             step: k,

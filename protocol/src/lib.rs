@@ -82,3 +82,7 @@ pub enum StepError {
         got: usize,
     },
 }
+
+#[cfg(test)]
+#[path = "tests/fuzz.rs"]
+mod fuzz;

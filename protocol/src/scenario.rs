@@ -489,11 +489,7 @@ fn key_at(text: &str, offset: usize, message: &str) -> Option<String> {
     let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
     let line = text[line_start..line_end].trim();
     let table = text[..line_start].lines().rev().find_map(table_header);
-    let backticked = message
-        .split('`')
-        .nth(1)
-        .filter(|_| message.starts_with("missing field") || message.starts_with("unknown field"));
-    let leaf = if let Some(name) = backticked {
+    let leaf = if let Some(name) = named_field(message) {
         Some(name.to_string())
     } else if line.starts_with('[') {
         None
@@ -510,6 +506,20 @@ fn key_at(text: &str, offset: usize, message: &str) -> Option<String> {
         (Some(t), _) => Some(t),
         _ => None,
     }
+}
+
+/// The field a serde "unknown field `x`, expected …" or "missing field `x`" message names; the
+/// name itself may hold backticks (a quoted TOML key).
+fn named_field(message: &str) -> Option<&str> {
+    let rest = message
+        .strip_prefix("unknown field `")
+        .or_else(|| message.strip_prefix("missing field `"))?;
+    let end = ["`, expected", "`, there are no fields"]
+        .iter()
+        .filter_map(|tail| rest.find(tail))
+        .min()
+        .or_else(|| rest.rfind('`'))?;
+    Some(&rest[..end])
 }
 
 /// `pantograph` for a line `[pantograph]  # comment`; None for other lines and `[[arrays]]`.
@@ -554,6 +564,80 @@ mod tests {
         assert_eq!(s.steps(), 5000);
         assert_eq!(s.stiffness_bounds(), Some((1800.0, 5400.0)));
         assert!((s.speed_mps().unwrap() - 83.333_333_333_333_33).abs() < 1e-12);
+    }
+
+    fn invalid_key(text: &str) -> String {
+        match parse(text) {
+            Err(ScenarioError::Invalid { key, .. }) => key,
+            other => panic!("expected an invalid-key error, got {other:?}"),
+        }
+    }
+
+    const SPATIAL: &str = include_str!("../../scenarios/spatial-speed-ramp.toml");
+
+    #[test]
+    fn spatial_map_and_speed_profile_parse() {
+        let s = parse(SPATIAL).unwrap();
+        assert_eq!(s.catenary.model, CatenaryModel::SpatialMap);
+        assert_eq!(s.catenary.map.as_deref(), Some("maps/line-20-spans.toml"));
+        assert_eq!(s.catenary.map_data, None, "only load() reads the map file");
+        assert_eq!(s.train.speed_profile, Some(ProfileAxis::Time));
+        assert_eq!(s.speed_mps(), None);
+        assert_eq!(s.stiffness_bounds(), None);
+        assert_eq!(s.catenary_period(), None);
+        assert_eq!(s.nominal_stiffness(2000.0, 6000.0), 4000.0);
+    }
+
+    #[test]
+    fn load_embeds_the_map_and_the_recorded_toml_is_self_contained() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/spatial-300kmh.toml");
+        let s = Scenario::load(&path).unwrap();
+        let data = s.catenary.map_data.clone().unwrap();
+        assert!(data.contains("[[span]]"));
+        // The TOML a run records and sends parses back, map included, without the file.
+        let back = Scenario::from_toml_str(&s.to_toml_string(), Path::new("elsewhere.toml")).unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn a_missing_map_file_names_the_key_and_the_file() {
+        let dir = std::env::temp_dir().join(format!("pac-scenario-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.toml");
+        std::fs::write(&path, SPATIAL.replace("maps/line-20-spans.toml", "maps/none.toml")).unwrap();
+        let e = Scenario::load(&path).unwrap_err().to_string();
+        assert!(e.contains("catenary.map") && e.contains("none.toml"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn each_model_requires_its_own_keys() {
+        let spatial_without_map = SPATIAL.replace("map = \"maps/line-20-spans.toml\"", "");
+        assert_eq!(invalid_key(&spatial_without_map), "catenary.map");
+        let spatial_with_span = SPATIAL.replace("bounds_margin = 0.05", "span = 65.0");
+        assert_eq!(invalid_key(&spatial_with_span), "catenary.span");
+        assert_eq!(invalid_key(&with("v = 0.5", "")), "catenary.v");
+        assert_eq!(
+            invalid_key(&with("span = 65.0", "span = 65.0\nmap = \"m.toml\"")),
+            "catenary.map"
+        );
+        let margin = SPATIAL.replace("bounds_margin = 0.05", "bounds_margin = 1.5");
+        assert_eq!(out_of_range_key(&margin), "catenary.bounds_margin");
+    }
+
+    #[test]
+    fn speed_is_either_constant_or_a_profile_of_increasing_points() {
+        let both = with("speed_kmh = 300.0", "speed_kmh = 300.0\nspeed_profile = \"time\"\nspeed_points = [[0.0, 1.0]]");
+        assert_eq!(invalid_key(&both), "train");
+        assert_eq!(invalid_key(&with("speed_kmh = 300.0", "")), "train");
+        let unsorted = SPATIAL.replace("[[0.0, 200.0], [10.0, 320.0]]", "[[0.0, 200.0], [0.0, 320.0]]");
+        assert_eq!(out_of_range_key(&unsorted), "train.speed_points[1]");
+        let at_rest = SPATIAL
+            .replace("speed_profile = \"time\"", "speed_profile = \"position\"")
+            .replace("[[0.0, 200.0], [10.0, 320.0]]", "[[0.0, 0.0], [100.0, 320.0]]");
+        assert_eq!(out_of_range_key(&at_rest), "train.speed_points[0]");
+        let contact = SPATIAL.replace("contact = \"bilateral\"", "contact = \"sticky\"");
+        assert!(matches!(parse(&contact), Err(ScenarioError::Parse { .. })));
     }
 
     #[test]

@@ -205,13 +205,20 @@ impl Instantiation {
                 scenario.observer.form.as_str()
             )));
         }
-        let all_finite = controller.iter().chain(g.iter()).all(|x| x.is_finite())
-            && m.k_min.is_finite()
-            && m.k_max.is_finite();
-        if !all_finite || m.k_min <= 0.0 || m.k_max < m.k_min {
+        // Name the first bad field, so a peer sending garbage can be told what it got wrong.
+        let gains = [("controller_gain", &m.controller_gain), ("observer_gain", g)];
+        for (field, values) in gains {
+            if let Some(i) = values.iter().position(|x| !x.is_finite()) {
+                return Err(invalid(format!("{field}[{i}] = {}: must be finite", values[i])));
+            }
+        }
+        if !(m.k_min.is_finite() && m.k_min > 0.0) {
+            return Err(invalid(format!("k_min = {}: must be finite and > 0", m.k_min)));
+        }
+        if !(m.k_max.is_finite() && m.k_max >= m.k_min) {
             return Err(invalid(format!(
-                "gains and bounds must be finite with 0 < k_min <= k_max (got {}, {})",
-                m.k_min, m.k_max
+                "k_max = {}: must be finite and >= k_min = {}",
+                m.k_max, m.k_min
             )));
         }
         Ok(Instantiation {

@@ -99,6 +99,9 @@ pub struct ZenohArgs {
     /// process that hosts several sessions.
     #[arg(long)]
     pub lowlatency: bool,
+    /// Fault injection for tests: SIGKILL this process when it reaches this step.
+    #[arg(long, hide = true, value_name = "STEP")]
+    pub kill_self_at_step: Option<u64>,
     /// Protocol version to speak (only to test how other versions are refused).
     #[arg(long, hide = true, default_value_t = PROTOCOL_VERSION)]
     pub protocol_version: u32,
@@ -113,6 +116,7 @@ impl Default for ZenohArgs {
             zenoh_config: None,
             timeout: 30.0,
             lowlatency: false,
+            kill_self_at_step: None,
             protocol_version: PROTOCOL_VERSION,
         }
     }
@@ -193,6 +197,9 @@ fn json_list(items: &[String]) -> String {
     format!("[{}]", quoted.join(","))
 }
 
+/// A bulk subscription's unfinished batch and its sample count.
+type BulkBuffer = std::sync::Arc<std::sync::Mutex<(Vec<(String, Vec<u8>)>, u64)>>;
+
 /// What the session's callbacks hand to the owner.
 enum Incoming {
     Data {
@@ -214,12 +221,16 @@ pub struct Link {
     role: Role,
     timeout: Duration,
     version: u32,
+    /// Fault injection: the step at which this process kills itself.
+    kill_at: Option<u64>,
     tx: mpsc::Sender<Incoming>,
     rx: mpsc::Receiver<Incoming>,
     pending: HashMap<String, VecDeque<Vec<u8>>>,
     live: HashSet<String>,
     guarded: HashSet<String>,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// The partial batches of bulk subscriptions (see [`Link::flush_bulk`]).
+    bulk: Vec<BulkBuffer>,
     liveliness_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     tokens: Vec<zenoh::liveliness::LivelinessToken>,
 }
@@ -235,12 +246,14 @@ impl Link {
             role,
             timeout: args.timeout(),
             version: args.protocol_version,
+            kill_at: args.kill_self_at_step,
             tx,
             rx,
             pending: HashMap::new(),
             live: HashSet::new(),
             guarded: HashSet::new(),
             subscribers: Vec::new(),
+            bulk: Vec::new(),
             liveliness_subscribers: Vec::new(),
             tokens: Vec::new(),
         };
@@ -289,7 +302,8 @@ impl Link {
         every: usize,
         total: u64,
     ) -> Result<(), RuntimeError> {
-        let shared = std::sync::Arc::new(std::sync::Mutex::new((Vec::new(), 0u64)));
+        let shared: BulkBuffer = std::sync::Arc::new(std::sync::Mutex::new((Vec::new(), 0u64)));
+        self.bulk.push(shared.clone());
         for key in keys {
             let (tx, shared) = (self.tx.clone(), shared.clone());
             let sub = self
@@ -312,6 +326,54 @@ impl Link {
             self.subscribers.push(sub);
         }
         Ok(())
+    }
+
+    /// Moves what bulk subscriptions hold in unfinished batches into the buffers: when a run
+    /// fails, the orchestrator still gets every message that reached it.
+    /// Waits up to `grace` for messages still in flight (the survivors' last outputs), then
+    /// flushes; see [`Link::flush_bulk`].
+    pub fn drain_for(&mut self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            match self.rx.recv_timeout(left) {
+                Ok(Incoming::Data { key, payload }) => {
+                    self.pending.entry(key).or_default().push_back(payload)
+                }
+                Ok(Incoming::Batch(items)) => {
+                    for (key, payload) in items {
+                        self.pending.entry(key).or_default().push_back(payload);
+                    }
+                }
+                Ok(Incoming::Liveliness { .. }) => {}
+                Err(_) => break,
+            }
+        }
+        self.flush_bulk();
+    }
+
+    pub fn flush_bulk(&mut self) {
+        while let Ok(item) = self.rx.try_recv() {
+            // Failures and losses were already reported; only the data matters now.
+            if let Incoming::Data { key, payload } = item {
+                self.pending.entry(key).or_default().push_back(payload);
+            } else if let Incoming::Batch(items) = item {
+                for (key, payload) in items {
+                    self.pending.entry(key).or_default().push_back(payload);
+                }
+            }
+        }
+        for shared in &self.bulk {
+            if let Ok(mut guard) = shared.lock() {
+                for (key, payload) in std::mem::take(&mut guard.0) {
+                    self.pending.entry(key).or_default().push_back(payload);
+                }
+            }
+        }
+    }
+
+    /// Takes a buffered message on `key` without receiving anything new.
+    pub fn take_pending(&mut self, key: &str) -> Option<Vec<u8>> {
+        self.pending.get_mut(key).and_then(VecDeque::pop_front)
     }
 
     /// Follows the liveliness tokens under a key expression (including those already present).
@@ -515,6 +577,18 @@ impl Link {
             tx: self.tx.clone(),
             key: keys::failure(&self.run, role),
             role,
+        }
+    }
+
+    /// Called by a participant as it starts step k: the fault-injection point of the tests
+    /// (`--kill-self-at-step`), a no-op otherwise.
+    pub fn step_reached(&self, k: u64) {
+        if self.kill_at == Some(k) {
+            // SAFETY: raise(3) on this process; SIGKILL cannot be caught, so nothing after
+            // this runs: exactly the crash the others must survive.
+            unsafe {
+                libc::raise(libc::SIGKILL);
+            }
         }
     }
 

@@ -135,3 +135,36 @@ pub fn participants(bin: &str, dir: &Path, roles: &[&str], args: &[&str]) -> Vec
         .map(|role| start(&sibling(bin, role), dir, role, args))
         .collect()
 }
+
+/// The processes whose command line contains `needle`.
+pub fn processes_with(needle: &str) -> Vec<i32> {
+    fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<i32>().ok())
+        .filter(|pid| {
+            fs::read(format!("/proc/{pid}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains(needle))
+                .unwrap_or(false)
+        })
+        .collect()
+}
+
+/// Waits until process `pid` (not our child) exits, through a pidfd; false after `timeout`.
+pub fn await_exit(pid: i32, timeout: std::time::Duration) -> bool {
+    // SAFETY: plain syscalls on a pid and the fd they return.
+    unsafe {
+        let fd = libc::syscall(libc::SYS_pidfd_open, pid, 0) as i32;
+        if fd < 0 {
+            return true; // already gone
+        }
+        let mut p = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let n = libc::poll(&mut p, 1, timeout.as_millis() as i32);
+        libc::close(fd);
+        n == 1
+    }
+}
+
