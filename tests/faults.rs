@@ -69,3 +69,31 @@ fn a_participant_killed_mid_run_is_named_with_its_step_and_the_recording_is_comp
         assert!(took < Duration::from_secs(60));
     }
 }
+
+#[test]
+fn a_participant_error_reaches_the_user_with_its_text() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    // Finite, so the scenario is valid, but the first RK4 step overflows.
+    let text = fs::read_to_string(repo().join("scenarios/paper.toml"))
+        .unwrap()
+        .replacen(
+            "initial_state = [0.0, 0.0, 0.0, 0.0]",
+            "initial_state = [1e308, 0.0, 0.0, 0.0]",
+            1,
+        );
+    fs::write(dir.path().join("diverge.toml"), text).unwrap();
+    for mode in [&[][..], &["--in-process"][..]] {
+        let mut args = vec!["run", "diverge.toml", "--record", "r.mcap", "--quiet"];
+        args.extend(mode);
+        let o = common::run(Path::new(BIN), dir.path(), &args);
+        assert_eq!(o.status.code(), Some(1), "{mode:?}: {}", o.stderr);
+        assert!(
+            o.stderr.contains("plant: state became non-finite at step 0"),
+            "{mode:?}: {}",
+            o.stderr
+        );
+        let bytes = fs::read(dir.path().join("r.mcap")).unwrap();
+        assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "{mode:?}: not indexed");
+    }
+}

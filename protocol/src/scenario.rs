@@ -345,6 +345,12 @@ impl Scenario {
                     }
                 }
             }
+            (None, None, None) => {
+                return Err(check.invalid(
+                    "train.speed_kmh",
+                    "missing: give speed_kmh, or speed_profile (\"time\" | \"position\") with speed_points",
+                ))
+            }
             _ => {
                 return Err(check.invalid(
                     "train",
@@ -629,7 +635,7 @@ mod tests {
     fn speed_is_either_constant_or_a_profile_of_increasing_points() {
         let both = with("speed_kmh = 300.0", "speed_kmh = 300.0\nspeed_profile = \"time\"\nspeed_points = [[0.0, 1.0]]");
         assert_eq!(invalid_key(&both), "train");
-        assert_eq!(invalid_key(&with("speed_kmh = 300.0", "")), "train");
+        assert_eq!(invalid_key(&with("speed_kmh = 300.0", "")), "train.speed_kmh");
         let unsorted = SPATIAL.replace("[[0.0, 200.0], [10.0, 320.0]]", "[[0.0, 200.0], [0.0, 320.0]]");
         assert_eq!(out_of_range_key(&unsorted), "train.speed_points[1]");
         let at_rest = SPATIAL

@@ -38,7 +38,8 @@
 //! ```
 //!
 //! `dropper_peak` and `dropper_width` may be left out of a span without droppers. Unknown keys
-//! are errors; every bump must lie inside its span: W/2 ≤ p_d ≤ L − W/2, positions increasing.
+//! are errors; every bump must lie inside its span: W/2 ≤ p_d ≤ L − W/2, positions increasing;
+//! L/1000 ≤ W ≤ L and at most 1000 droppers a span; the spans' total length must be finite.
 
 use std::f64::consts::PI;
 use std::ops::Range;
@@ -49,8 +50,13 @@ use toml::Spanned;
 
 use super::error::{MapError, SpecError};
 
-/// Upper limit of `dropper_count`, against typos (real spans have under 20).
+/// Upper limit of `dropper_count` and of a `droppers` list, against typos (real spans have under
+/// 20); it also bounds the work of the bounds search.
 const MAX_DROPPERS_PER_SPAN: i64 = 1000;
+
+/// Narrowest dropper bump, as a fraction of its span: real bumps are 1–2 m on 20–200 m spans, and
+/// the bounds grid has 16·L/W points per span, so a vanishing width would ask for unbounded memory.
+const MIN_DROPPER_WIDTH_FRACTION: f64 = 1e-3;
 
 /// One span as the generator writes it and the file describes it.
 #[derive(Debug, Clone, PartialEq)]
@@ -86,9 +92,12 @@ impl Span {
     #[inline]
     fn stiffness(&self, x: f64) -> f64 {
         let xi = x / self.length;
-        let softening = 0.5 * (1.0 + (2.0 * PI * xi).cos());
-        let support = self.k_start + (self.k_end - self.k_start) * (0.5 * (1.0 - (PI * xi).cos()));
-        let mut k = self.k_mid + (support - self.k_mid) * softening;
+        let (c2, c1) = ((2.0 * PI * xi).cos(), (PI * xi).cos());
+        let softening = 0.5 * (1.0 + c2);
+        // Written as convex combinations (weights >= 0 that sum to 1), so k >= min(k_mid, k_a,
+        // k_b) holds in floating point too: `a + (b - a)·t` cancels to 0 when a >> b.
+        let support = self.k_start * (0.5 * (1.0 + c1)) + self.k_end * (0.5 * (1.0 - c1));
+        let mut k = self.k_mid * (0.5 * (1.0 - c2)) + support * softening;
         for &p in &self.droppers {
             let r = (x - p).abs() / self.half_width;
             if r < 1.0 {
@@ -154,6 +163,14 @@ impl StructuralMap {
                 droppers: spec.droppers.clone(),
             });
             supports.push(supports[j] + spec.length);
+            // Past f64's range the line would repeat with an infinite period: k(s) NaN before 0.
+            if !supports[j + 1].is_finite() {
+                return Err(SpecError {
+                    key: format!("span[{j}].length"),
+                    value: spec.length,
+                    allowed: "lengths whose sum, the line's length, is a finite number (m)".into(),
+                });
+            }
         }
         let mut map = StructuralMap {
             specs: specs.to_vec(),
@@ -179,9 +196,11 @@ impl StructuralMap {
             );
         }
         StructuralMap::new(&specs).map_err(|e| {
+            // A key of a list (`span[0].droppers`) is at the line of its first element.
+            let element = format!("{}[", e.key);
             let line = locations
                 .iter()
-                .find(|(key, _)| *key == e.key)
+                .find(|(key, _)| *key == e.key || key.starts_with(&element))
                 .map(|(_, offset)| line_of(text, *offset));
             MapError::TomlValue {
                 path: path.to_path_buf(),
@@ -308,12 +327,22 @@ fn check_span(j: usize, spec: &SpanSpec) -> Result<(), SpecError> {
     if spec.droppers.is_empty() {
         return Ok(());
     }
+    if spec.droppers.len() > MAX_DROPPERS_PER_SPAN as usize {
+        return Err(err(
+            "droppers",
+            spec.droppers.len() as f64,
+            format!("at most {MAX_DROPPERS_PER_SPAN} droppers in a span"),
+        ));
+    }
     let (w, l) = (spec.dropper_width, spec.length);
-    if !(w.is_finite() && w > 0.0 && w <= l) {
+    let narrowest = MIN_DROPPER_WIDTH_FRACTION * l;
+    if !(w.is_finite() && w >= narrowest && w <= l) {
         return Err(err(
             "dropper_width",
             w,
-            format!("a finite number in (0, {l}] (m, at most the span length)"),
+            format!(
+                "a finite number in [{narrowest}, {l}] (m, from {MIN_DROPPER_WIDTH_FRACTION} of the span length to all of it)"
+            ),
         ));
     }
     let mut previous = f64::NEG_INFINITY;

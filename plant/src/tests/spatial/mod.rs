@@ -5,6 +5,7 @@ use super::*;
 
 mod cross_check;
 mod dense_map;
+mod fuzz;
 mod generator;
 mod structural_map;
 

@@ -165,7 +165,7 @@ fn bad_toml_names_the_line_and_the_key() {
             "dropper_width = 70",
             Some(7),
             "span[0].dropper_width",
-            "(0, 60]",
+            "[0.06, 60]",
         ),
         (
             "k_support = 4800",
