@@ -140,6 +140,10 @@ pub mod keys {
     }
 }
 
+/// Most observer RK4 substeps per communication step a participant accepts (a design asks for
+/// ⌈h·|λ|max⌉, a handful; more is garbage that would stall the observer).
+pub const MAX_OBSERVER_SUBSTEPS: u32 = 10_000;
+
 /// What a participant receives before it can run: the scenario and the design.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Instantiation {
@@ -219,6 +223,12 @@ impl Instantiation {
             return Err(invalid(format!(
                 "k_max = {}: must be finite and >= k_min = {}",
                 m.k_max, m.k_min
+            )));
+        }
+        if m.observer_substeps > MAX_OBSERVER_SUBSTEPS {
+            return Err(invalid(format!(
+                "observer_substeps = {}: at most {MAX_OBSERVER_SUBSTEPS}",
+                m.observer_substeps
             )));
         }
         Ok(Instantiation {

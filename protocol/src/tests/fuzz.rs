@@ -19,7 +19,11 @@ fn config(cases: u32) -> Config {
     let from_env = Config::default();
     let set = |name: &str| std::env::var_os(name).is_some();
     Config {
-        cases: if set("PROPTEST_CASES") { from_env.cases } else { cases },
+        cases: if set("PROPTEST_CASES") {
+            from_env.cases
+        } else {
+            cases
+        },
         failure_persistence: None,
         rng_seed: if set("PROPTEST_RNG_SEED") {
             from_env.rng_seed
@@ -32,13 +36,22 @@ fn config(cases: u32) -> Config {
 
 const SHIPPED: [(&str, &str); 5] = [
     ("paper.toml", include_str!("../../../scenarios/paper.toml")),
-    ("paper-200kmh.toml", include_str!("../../../scenarios/paper-200kmh.toml")),
-    ("spatial-300kmh.toml", include_str!("../../../scenarios/spatial-300kmh.toml")),
+    (
+        "paper-200kmh.toml",
+        include_str!("../../../scenarios/paper-200kmh.toml"),
+    ),
+    (
+        "spatial-300kmh.toml",
+        include_str!("../../../scenarios/spatial-300kmh.toml"),
+    ),
     (
         "spatial-300kmh-unilateral.toml",
         include_str!("../../../scenarios/spatial-300kmh-unilateral.toml"),
     ),
-    ("spatial-speed-ramp.toml", include_str!("../../../scenarios/spatial-speed-ramp.toml")),
+    (
+        "spatial-speed-ramp.toml",
+        include_str!("../../../scenarios/spatial-speed-ramp.toml"),
+    ),
 ];
 
 /// A file name that cannot be mistaken for any other text of a message.
@@ -153,7 +166,12 @@ fn apply(text: &str, m: &Mutation) -> String {
         }
         Mutation::Delete(i) => {
             let n = i.index(lines.len());
-            lines.iter().enumerate().filter(|&(j, _)| j != n).map(|(_, l)| *l).collect()
+            lines
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != n)
+                .map(|(_, l)| *l)
+                .collect()
         }
         Mutation::Duplicate(i) => {
             let n = i.index(lines.len());
@@ -175,7 +193,10 @@ fn apply(text: &str, m: &Mutation) -> String {
 /// key, and its one-line message shows both.
 fn assert_names_file_and_key(err: &ScenarioError, text: &str) {
     let shown = err.to_string();
-    assert!(shown.contains(FILE), "no file name in `{shown}`\n--- input:\n{text}");
+    assert!(
+        shown.contains(FILE),
+        "no file name in `{shown}`\n--- input:\n{text}"
+    );
     let key = match err {
         ScenarioError::Read { .. } => return,
         ScenarioError::Parse { key, .. } => key.clone(),
@@ -185,7 +206,10 @@ fn assert_names_file_and_key(err: &ScenarioError, text: &str) {
     };
     match key {
         Some(k) if !k.is_empty() => {
-            assert!(shown.contains(&format!("`{k}`")), "key `{k}` not shown in `{shown}`")
+            assert!(
+                shown.contains(&format!("`{k}`")),
+                "key `{k}` not shown in `{shown}`"
+            )
         }
         _ => panic!("no key in `{shown}` ({err:?})\n--- input:\n{text}"),
     }
@@ -202,11 +226,28 @@ fn assert_round_trips(s: &Scenario) {
 fn tomlish() -> impl Strategy<Value = String> {
     let fragment = prop_oneof![
         prop::sample::select(vec![
-            "[pantograph]", "[catenary]", "[train]", "[controller]", "[observer]",
-            "[simulation]", "[[span]]", "[a.b]", "[", "]", "model = \"spatial-map\"",
-            "model = \"two-stiffness\"", "form = \"paper\"", "initial_state = [0.0, 0.0, 0.0, 0.0]",
-            "speed_points = [[0.0, 1.0]]", "speed_profile = \"time\"", "map = \"x.csv\"",
-            "x = { a = 1 }", "\"k\u{e9}y\" = 1", "k = \"\u{1f600}\"", "# comment", "",
+            "[pantograph]",
+            "[catenary]",
+            "[train]",
+            "[controller]",
+            "[observer]",
+            "[simulation]",
+            "[[span]]",
+            "[a.b]",
+            "[",
+            "]",
+            "model = \"spatial-map\"",
+            "model = \"two-stiffness\"",
+            "form = \"paper\"",
+            "initial_state = [0.0, 0.0, 0.0, 0.0]",
+            "speed_points = [[0.0, 1.0]]",
+            "speed_profile = \"time\"",
+            "map = \"x.csv\"",
+            "x = { a = 1 }",
+            "\"k\u{e9}y\" = 1",
+            "k = \"\u{1f600}\"",
+            "# comment",
+            "",
         ])
         .prop_map(String::from),
         "[a-zA-Z_0-9]{1,10} = [-+0-9.eEnaif_]{1,10}",
@@ -217,7 +258,11 @@ fn tomlish() -> impl Strategy<Value = String> {
 
 /// A char boundary of `text` from an index.
 fn boundary(text: &str, i: &Index) -> usize {
-    let bounds: Vec<usize> = text.char_indices().map(|(b, _)| b).chain([text.len()]).collect();
+    let bounds: Vec<usize> = text
+        .char_indices()
+        .map(|(b, _)| b)
+        .chain([text.len()])
+        .collect();
     bounds[i.index(bounds.len())]
 }
 
@@ -434,28 +479,54 @@ fn doubles(max: usize) -> impl Strategy<Value = Vec<f64>> {
 fn encoded() -> impl Strategy<Value = Vec<u8>> {
     let text = || "\\PC{0,20}";
     prop_oneof![
-        (any::<u64>(), any_value(), any_value(), any_value(), any_value(), doubles(6)).prop_map(
-            |(step, t, position, stiffness, force, state)| wire::encode(&pb::PlantOutput {
-                step, t, position, stiffness, force, state
-            })
-        ),
+        (
+            any::<u64>(),
+            any_value(),
+            any_value(),
+            any_value(),
+            any_value(),
+            doubles(6)
+        )
+            .prop_map(|(step, t, position, stiffness, force, state)| wire::encode(
+                &pb::PlantOutput {
+                    step,
+                    t,
+                    position,
+                    stiffness,
+                    force,
+                    state
+                }
+            )),
         (any::<u64>(), any_value(), doubles(6)).prop_map(|(step, t, estimate)| {
             wire::encode(&pb::ObserverOutput { step, t, estimate })
         }),
         (any::<u64>(), any_value(), any_value(), any_value()).prop_map(
             |(step, t, actuation, integral)| wire::encode(&pb::ControllerOutput {
-                step, t, actuation, integral
+                step,
+                t,
+                actuation,
+                integral
             })
         ),
         (any::<pb::Instantiate>()).prop_map(|m| wire::encode(&m)),
-        (any::<i32>(), any::<u32>(), text(), text()).prop_map(|(role, protocol_version, host, error)| {
-            wire::encode(&pb::Ready { role, protocol_version, host, error })
-        }),
-        (any::<i32>(), text()).prop_map(|(command, reason)| {
-            wire::encode(&pb::Control { command, reason })
-        }),
+        (any::<i32>(), any::<u32>(), text(), text()).prop_map(
+            |(role, protocol_version, host, error)| {
+                wire::encode(&pb::Ready {
+                    role,
+                    protocol_version,
+                    host,
+                    error,
+                })
+            }
+        ),
+        (any::<i32>(), text())
+            .prop_map(|(command, reason)| { wire::encode(&pb::Control { command, reason }) }),
         (any::<i32>(), any::<u64>(), text()).prop_map(|(role, step, message)| {
-            wire::encode(&pb::Failure { role, step, message })
+            wire::encode(&pb::Failure {
+                role,
+                step,
+                message,
+            })
         }),
     ]
 }
@@ -499,10 +570,25 @@ impl Arbitrary for pb::Instantiate {
             any::<u32>(),
         )
             .prop_map(
-                |(protocol_version, run_id, scenario_toml, (k_min, k_max), controller_gain,
-                  observer_form, observer_gain, observer_substeps)| pb::Instantiate {
-                    protocol_version, run_id, scenario_toml, k_min, k_max, controller_gain,
-                    observer_form, observer_gain, observer_substeps,
+                |(
+                    protocol_version,
+                    run_id,
+                    scenario_toml,
+                    (k_min, k_max),
+                    controller_gain,
+                    observer_form,
+                    observer_gain,
+                    observer_substeps,
+                )| pb::Instantiate {
+                    protocol_version,
+                    run_id,
+                    scenario_toml,
+                    k_min,
+                    k_max,
+                    controller_gain,
+                    observer_form,
+                    observer_gain,
+                    observer_substeps,
                 },
             )
             .boxed()
@@ -514,7 +600,11 @@ fn instantiate_message() -> impl Strategy<Value = pb::Instantiate> {
     let valid = any::<bool>().prop_map(|normalized| pb::Instantiate {
         protocol_version: wire::PROTOCOL_VERSION,
         run_id: "r".into(),
-        scenario_toml: if normalized { normalized_paper() } else { SHIPPED[0].1.into() },
+        scenario_toml: if normalized {
+            normalized_paper()
+        } else {
+            SHIPPED[0].1.into()
+        },
         k_min: 1800.0,
         k_max: 5400.0,
         controller_gain: vec![1.0, 2.0, 3.0, 4.0, -5.0],
@@ -523,7 +613,12 @@ fn instantiate_message() -> impl Strategy<Value = pb::Instantiate> {
         observer_substeps: 1,
     });
     let damage = prop::collection::vec(
-        (0..8usize, any::<pb::Instantiate>(), any::<Index>(), any_value()),
+        (
+            0..8usize,
+            any::<pb::Instantiate>(),
+            any::<Index>(),
+            any_value(),
+        ),
         0..4,
     );
     (valid, damage).prop_map(|(mut m, damage)| {
@@ -551,7 +646,9 @@ fn instantiate_message() -> impl Strategy<Value = pb::Instantiate> {
 }
 
 fn normalized_paper() -> String {
-    SHIPPED[0].1.replace("form = \"paper\"", "form = \"normalized\"")
+    SHIPPED[0]
+        .1
+        .replace("form = \"paper\"", "form = \"normalized\"")
 }
 
 /// What `from_message` must name for a message: the first field that is wrong, in its order.
@@ -574,7 +671,10 @@ fn expected_complaint(m: &pb::Instantiate) -> Option<String> {
     if scenario.observer.form.as_str() != m.observer_form {
         return Some(format!("observer gains of form `{}`", m.observer_form));
     }
-    let fields = [("controller_gain", &m.controller_gain), ("observer_gain", &m.observer_gain)];
+    let fields = [
+        ("controller_gain", &m.controller_gain),
+        ("observer_gain", &m.observer_gain),
+    ];
     for (field, values) in fields {
         if let Some(i) = values.iter().position(|x| !x.is_finite()) {
             return Some(format!("{field}[{i}]"));
@@ -670,7 +770,10 @@ mod regressions {
     fn an_unknown_key_with_backticks_is_named() {
         let paper = SHIPPED[0].1;
         let err = parse(&format!("\"`\" = 0.0\n{paper}")).unwrap_err();
-        assert!(matches!(&err, ScenarioError::Parse { key: Some(k), line: Some(1), .. } if k == "`"), "{err:?}");
+        assert!(
+            matches!(&err, ScenarioError::Parse { key: Some(k), line: Some(1), .. } if k == "`"),
+            "{err:?}"
+        );
         let text = paper.replacen("[train]\n", "[train]\n\"a`b`\" = 1\n", 1);
         let err = parse(&text).unwrap_err();
         assert!(err.to_string().contains("key `train.a`b``"), "{err}");

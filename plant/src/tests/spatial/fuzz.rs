@@ -15,7 +15,11 @@ fn config(cases: u32) -> Config {
     let from_env = Config::default();
     let set = |name: &str| std::env::var_os(name).is_some();
     Config {
-        cases: if set("PROPTEST_CASES") { from_env.cases } else { cases },
+        cases: if set("PROPTEST_CASES") {
+            from_env.cases
+        } else {
+            cases
+        },
         failure_persistence: None,
         rng_seed: if set("PROPTEST_RNG_SEED") {
             from_env.rng_seed
@@ -128,7 +132,12 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         // Any character a TOML basic string allows.
         "[^\"\\\\\u{0}-\u{1f}\u{7f}]{1,8}".prop_map(|k| format!("\"{k}\"")),
         prop::sample::select(vec![
-            "length", "k_mid", "dropper_count", "dropper_width", "droppers", "span",
+            "length",
+            "k_mid",
+            "dropper_count",
+            "dropper_width",
+            "droppers",
+            "span",
         ])
         .prop_map(String::from),
     ];
@@ -162,11 +171,21 @@ fn apply(text: &str, m: &Mutation, format: MapFormat) -> String {
         Mutation::Replace(i, v) => {
             let spots = numbers(text, format);
             let r = spots[i.index(spots.len())].clone();
-            format!("{}{}{}", &text[..r.start], write_float(*v, format), &text[r.end..])
+            format!(
+                "{}{}{}",
+                &text[..r.start],
+                write_float(*v, format),
+                &text[r.end..]
+            )
         }
         Mutation::Delete(i) => {
             let n = i.index(lines.len());
-            lines.iter().enumerate().filter(|&(j, _)| j != n).map(|(_, l)| *l).collect()
+            lines
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != n)
+                .map(|(_, l)| *l)
+                .collect()
         }
         Mutation::Duplicate(i) => {
             let n = i.index(lines.len());
@@ -224,17 +243,29 @@ fn assert_names_file_and_place(err: &MapError, text: &str) {
 /// A parsed map: finite, positive stiffness everywhere, inside its own bounds.
 fn assert_sound(map: &SpatialMap, positions: &[f64], text: &str) {
     let (lo, hi) = map.stiffness_bounds();
-    assert!(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi, "bounds ({lo}, {hi})\n{text}");
+    assert!(
+        lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi,
+        "bounds ({lo}, {hi})\n{text}"
+    );
     let period = map.period();
-    assert!(period.is_finite() && period > 0.0, "period {period}\n{text}");
+    assert!(
+        period.is_finite() && period > 0.0,
+        "period {period}\n{text}"
+    );
     let tolerance = 1e-9 * hi;
     for &u in positions {
         // Half the positions relative to the map's own extent, half absolute.
         // Positions only: a NaN or infinite s is the caller's error, not the map's.
-        for s in [map.start() + u * period, u].into_iter().filter(|s| s.is_finite()) {
+        for s in [map.start() + u * period, u]
+            .into_iter()
+            .filter(|s| s.is_finite())
+        {
             let k = map.stiffness(s);
             assert!(k.is_finite() && k > 0.0, "k({s}) = {k}\n--- input:\n{text}");
-            assert!(k >= lo - tolerance && k <= hi + tolerance, "k({s}) = {k} outside ({lo}, {hi})");
+            assert!(
+                k >= lo - tolerance && k <= hi + tolerance,
+                "k({s}) = {k} outside ({lo}, {hi})"
+            );
         }
     }
 }
@@ -261,10 +292,23 @@ fn csv_base() -> impl Strategy<Value = String> {
 fn mapish() -> impl Strategy<Value = String> {
     let fragment = prop_oneof![
         prop::sample::select(vec![
-            "s,k", "[[span]]", "[span]", "length = 60.0", "k_support = 5400.0", "k_mid = 1900",
-            "dropper_peak = 300.0", "dropper_width = 1.5", "droppers = [4.5, 30.0]",
-            "dropper_count = 4", "0,3000", "0.5,3000", "1.0,3000", "x = { a = 1 }", "",
-            "\u{feff}s,k", "# comment",
+            "s,k",
+            "[[span]]",
+            "[span]",
+            "length = 60.0",
+            "k_support = 5400.0",
+            "k_mid = 1900",
+            "dropper_peak = 300.0",
+            "dropper_width = 1.5",
+            "droppers = [4.5, 30.0]",
+            "dropper_count = 4",
+            "0,3000",
+            "0.5,3000",
+            "1.0,3000",
+            "x = { a = 1 }",
+            "",
+            "\u{feff}s,k",
+            "# comment",
         ])
         .prop_map(String::from),
         "[a-z_]{1,10} = [-+0-9.eEnaif_]{1,10}",
@@ -332,7 +376,11 @@ mod regressions {
 
     /// LINE_TOML with its first `dropper_width` replaced.
     fn with_first_width(width: &str) -> String {
-        LINE_TOML.replacen("dropper_width = 1.28", &format!("dropper_width = {width}"), 1)
+        LINE_TOML.replacen(
+            "dropper_width = 1.28",
+            &format!("dropper_width = {width}"),
+            1,
+        )
     }
 
     /// A dropper bump far narrower than its span made the bounds grid length/width points
@@ -355,7 +403,11 @@ mod regressions {
         assert_names_file_and_place(&err, &text);
         assert!(err.to_string().contains("key `span[1].length`"), "{err}");
         // One such span is fine: the line is long, not infinite.
-        assert_sound(&parse(span, MapFormat::Toml).unwrap(), &[-1.0, 0.5, 1e300], span);
+        assert_sound(
+            &parse(span, MapFormat::Toml).unwrap(),
+            &[-1.0, 0.5, 1e300],
+            span,
+        );
     }
 
     /// Found by review alongside the width: a long explicit `droppers` list (dropper_count was
@@ -371,5 +423,16 @@ mod regressions {
         let err = parse(&text, MapFormat::Toml).unwrap_err();
         assert_names_file_and_place(&err, &text);
         assert!(err.to_string().contains("key `span[0].droppers`"), "{err}");
+    }
+
+    /// Found by `mutated_structural_maps_are_sound_or_name_file_and_place` (a k_support of
+    /// 2.33e243): `a + (b − a)·t` cancelled to 0 at the next support, so the bounds had k = 0.
+    #[test]
+    fn a_huge_support_stiffness_keeps_k_positive_at_the_next_support() {
+        let text = LINE_TOML.replacen("k_support = 5064.0", "k_support = 1e243", 1);
+        let map = parse(&text, MapFormat::Toml).unwrap();
+        assert_sound(&map, &[0.0, 0.5], &text);
+        // Just before span 1's support (s = 59.02 m) k was exactly 0.
+        assert!(map.stiffness(59.02 - 1e-9) > 0.0);
     }
 }
