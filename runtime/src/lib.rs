@@ -12,12 +12,14 @@
 //! consumer of its outputs has declared theirs (so no step message can be lost to a subscription
 //! still in flight), then answers `Ready`. `Control::START` begins the run.
 
+mod args;
 pub mod process;
 pub mod ring;
 pub mod service;
 #[cfg(test)]
 mod tests;
 
+pub use args::{default_listen, ZenohArgs};
 pub use process::{configure_process, exit_code, finish};
 pub use service::{run_args, serve};
 
@@ -26,10 +28,10 @@ use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use protocol::wire::{self, keys, pb, Instantiation, Role, PROTOCOL_VERSION};
+use protocol::wire::{self, keys, pb, Instantiation, Role};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
-use zenoh::{Config, Session, Wait};
+use zenoh::{Session, Wait};
 
 /// Errors of the participant runtime.
 #[derive(Debug, thiserror::Error)]
@@ -74,127 +76,6 @@ pub enum RuntimeError {
 
 fn zerr(e: impl std::fmt::Display) -> RuntimeError {
     RuntimeError::Zenoh(e.to_string())
-}
-
-/// Connection options every participant binary (and the orchestrator) accepts.
-#[derive(Debug, Clone, clap::Args)]
-pub struct ZenohArgs {
-    /// Run id: all keys are scoped under pac/<run>/.
-    #[arg(long, default_value = "default")]
-    pub run: String,
-    /// Endpoint to connect to (repeatable), e.g. tcp/orchestrator-host:7447.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub connect: Vec<String>,
-    /// Endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub listen: Vec<String>,
-    /// A Zenoh configuration file (JSON5); --connect and --listen are added to it.
-    #[arg(long, value_name = "FILE")]
-    pub zenoh_config: Option<PathBuf>,
-    /// How long to wait for a peer or a message before giving up, s.
-    #[arg(long, default_value_t = 30.0)]
-    pub timeout: f64,
-    /// Zenoh's low-latency unicast transport: about 20 % more steps/s on 2 cores. Every session
-    /// of a run must agree. Not for `serve`: Zenoh 1.10's low-latency transport can deadlock in a
-    /// process that hosts several sessions.
-    #[arg(long)]
-    pub lowlatency: bool,
-    /// Fault injection for tests: SIGKILL this process when it reaches this step.
-    #[arg(long, hide = true, value_name = "STEP")]
-    pub kill_self_at_step: Option<u64>,
-    /// Protocol version to speak (only to test how other versions are refused).
-    #[arg(long, hide = true, default_value_t = PROTOCOL_VERSION)]
-    pub protocol_version: u32,
-}
-
-impl Default for ZenohArgs {
-    fn default() -> Self {
-        ZenohArgs {
-            run: "default".into(),
-            connect: Vec::new(),
-            listen: Vec::new(),
-            zenoh_config: None,
-            timeout: 30.0,
-            lowlatency: false,
-            kill_self_at_step: None,
-            protocol_version: PROTOCOL_VERSION,
-        }
-    }
-}
-
-impl ZenohArgs {
-    /// The Zenoh configuration: peer mode, the default queued transport unless `--lowlatency`,
-    /// explicit endpoints; multicast scouting only when no endpoint is given.
-    pub fn config(&self) -> Result<Config, RuntimeError> {
-        let mut config = match &self.zenoh_config {
-            Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
-                path: path.clone(),
-                message: e.to_string(),
-            })?,
-            None => {
-                let mut c = Config::default();
-                set(&mut c, "mode", "\"peer\"")?;
-                if self.lowlatency {
-                    set(&mut c, "transport/unicast/lowlatency", "true")?;
-                    set(&mut c, "transport/unicast/qos/enabled", "false")?;
-                }
-                // Of two gossiping peers only the one with the greater id dials: two peers
-                // dialling each other at once can both be refused and stay unconnected.
-                set(
-                    &mut c,
-                    "scouting/gossip/autoconnect_strategy",
-                    "\"greater-zid\"",
-                )?;
-                c
-            }
-        };
-        if !self.connect.is_empty() {
-            set(&mut config, "connect/endpoints", &json_list(&self.connect))?;
-        }
-        if !self.listen.is_empty() {
-            set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
-        } else if self.zenoh_config.is_none() && !self.connect.is_empty() {
-            // A session that only dials can still be dialled by gossip: of two peers only the
-            // one with the greater id dials, so a peer without a reachable listener stays cut
-            // off from every peer whose id is greater (half of them, at random).
-            set(
-                &mut config,
-                "listen/endpoints",
-                &json_list(&default_listen(&self.connect)),
-            )?;
-        }
-        if self.zenoh_config.is_none() && !(self.connect.is_empty() && self.listen.is_empty()) {
-            set(&mut config, "scouting/multicast/enabled", "false")?;
-        }
-        Ok(config)
-    }
-
-    pub fn timeout(&self) -> Duration {
-        Duration::from_secs_f64(self.timeout.clamp(0.001, 1e6))
-    }
-}
-
-fn set(c: &mut Config, key: &str, value: &str) -> Result<(), RuntimeError> {
-    c.insert_json5(key, value)
-        .map_err(|e| RuntimeError::Zenoh(format!("config {key} = {value}: {e}")))
-}
-
-/// Where a session that was only told where to connect listens: on loopback when every
-/// endpoint it dials is on this host, on every interface otherwise; always on a port the
-/// system picks (announced to the peers by gossip).
-pub fn default_listen(connect: &[String]) -> Vec<String> {
-    let local = connect.iter().all(|e| {
-        let address = e.split_once('/').map_or(e.as_str(), |(_, a)| a);
-        let host = address.rsplit_once(':').map_or(address, |(h, _)| h);
-        matches!(host, "127.0.0.1" | "localhost" | "[::1]") || host.starts_with("127.")
-    });
-    let host = if local { "127.0.0.1" } else { "0.0.0.0" };
-    vec![format!("tcp/{host}:0")]
-}
-
-fn json_list(items: &[String]) -> String {
-    let quoted: Vec<String> = items.iter().map(|s| format!("{s:?}")).collect();
-    format!("[{}]", quoted.join(","))
 }
 
 /// A bulk subscription's unfinished batch and its sample count.
