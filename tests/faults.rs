@@ -27,7 +27,11 @@ fn a_participant_killed_mid_run_is_named_with_its_step_and_the_recording_is_comp
     let long = fs::read_to_string(repo().join("scenarios/paper.toml"))
         .unwrap()
         .replacen("duration = 5.0", "duration = 20.0", 1);
-    for (role, step) in [("plant", 7_321u64), ("observer", 3_100), ("controller", 12_345)] {
+    for (role, step) in [
+        ("plant", 7_321u64),
+        ("observer", 3_100),
+        ("controller", 12_345),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         fs::write(dir.path().join("long.toml"), &long).unwrap();
         let started = Instant::now();
@@ -36,7 +40,15 @@ fn a_participant_killed_mid_run_is_named_with_its_step_and_the_recording_is_comp
             Path::new(BIN),
             dir.path(),
             "orchestrator",
-            &["run", "long.toml", "--record", "r.mcap", "--quiet", "--kill-participant", &fault],
+            &[
+                "run",
+                "long.toml",
+                "--record",
+                "r.mcap",
+                "--quiet",
+                "--kill-participant",
+                &fault,
+            ],
         );
         let pid = orchestrator.child.id();
         let o = orchestrator.finish();
@@ -56,10 +68,17 @@ fn a_participant_killed_mid_run_is_named_with_its_step_and_the_recording_is_comp
         let reported: u64 = at
             .and_then(|i| o.stderr[i..].split(':').next()?.parse().ok())
             .unwrap_or_else(|| panic!("{role}: no step named in {}", o.stderr));
-        assert!(reported <= step && reported + 2 >= step, "{role}: {}", o.stderr);
+        assert!(
+            reported <= step && reported + 2 >= step,
+            "{role}: {}",
+            o.stderr
+        );
         // Complete and indexed, with every step before the reported one on every channel.
         let bytes = fs::read(dir.path().join("r.mcap")).unwrap();
-        assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "{role}: not indexed");
+        assert!(
+            mcap::Summary::read(&bytes).unwrap().is_some(),
+            "{role}: not indexed"
+        );
         let c = counts(&dir.path().join("r.mcap"));
         for topic in ["/plant/out", "/observer/out", "/controller/out"] {
             assert_eq!(c[topic], reported, "{role}: {topic}");
@@ -89,11 +108,15 @@ fn a_participant_error_reaches_the_user_with_its_text() {
         let o = common::run(Path::new(BIN), dir.path(), &args);
         assert_eq!(o.status.code(), Some(1), "{mode:?}: {}", o.stderr);
         assert!(
-            o.stderr.contains("plant: state became non-finite at step 0"),
+            o.stderr
+                .contains("plant: state became non-finite at step 0"),
             "{mode:?}: {}",
             o.stderr
         );
         let bytes = fs::read(dir.path().join("r.mcap")).unwrap();
-        assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "{mode:?}: not indexed");
+        assert!(
+            mcap::Summary::read(&bytes).unwrap().is_some(),
+            "{mode:?}: not indexed"
+        );
     }
 }

@@ -114,7 +114,11 @@ fn map_generate_is_reproducible_and_a_bad_map_is_refused_by_line() {
         .current_dir(dir.path())
         .output()
         .unwrap();
-    assert!(plot.status.success(), "{}", String::from_utf8_lossy(&plot.stderr));
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
     assert!(std::fs::metadata(dir.path().join("k.png")).unwrap().len() > 1000);
 
     std::fs::write(dir.path().join("bad.csv"), "s,k\n0,3000\n1,3000\n1,2000\n").unwrap();

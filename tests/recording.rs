@@ -210,7 +210,14 @@ fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
     let out = run(
         Path::new(BIN),
         dir.path(),
-        &["run", s.to_str().unwrap(), "--in-process", "--record", "r.mcap", "--quiet"],
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--in-process",
+            "--record",
+            "r.mcap",
+            "--quiet",
+        ],
     );
     assert!(out.status.success(), "{}", out.stderr);
     // rerun's CLI from the venv's rerun-sdk, with its settings kept inside the test directory.
@@ -234,7 +241,10 @@ fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
     };
     let check = rerun_cmd(&["mcap", "check", "r.mcap"]);
     let topics: Vec<&str> = check.lines().filter(|l| l.contains(" /")).collect();
-    assert!(topics.iter().all(|l| l.trim_start().starts_with("ok")), "{check}");
+    assert!(
+        topics.iter().all(|l| l.trim_start().starts_with("ok")),
+        "{check}"
+    );
     for topic in [
         "/plant/out",
         "/observer/out",
@@ -246,7 +256,9 @@ fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
         "/robot_description",
     ] {
         assert!(
-            topics.iter().any(|l| l.split_whitespace().any(|w| w == topic)),
+            topics
+                .iter()
+                .any(|l| l.split_whitespace().any(|w| w == topic)),
             "{topic} not checked:\n{check}"
         );
     }
@@ -259,7 +271,10 @@ fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
         "/pantograph/visual_geometries/pantograph_head/visual_0 - data columns: [Boxes3D",
         "/scene - data columns: [foxglove.SceneUpdate:message]",
     ] {
-        assert!(print.contains(expected), "missing {expected:?} in:\n{print}");
+        assert!(
+            print.contains(expected),
+            "missing {expected:?} in:\n{print}"
+        );
     }
 }
 

@@ -64,7 +64,13 @@ fn a_fresh_recording_replays_byte_for_byte_and_a_changed_controller_is_caught() 
             "changed.json",
         ],
     );
-    assert_eq!(caught.status.code(), Some(1), "{}{}", caught.stdout, caught.stderr);
+    assert_eq!(
+        caught.status.code(),
+        Some(1),
+        "{}{}",
+        caught.stdout,
+        caught.stderr
+    );
     assert!(
         caught
             .stderr
@@ -72,14 +78,23 @@ fn a_fresh_recording_replays_byte_for_byte_and_a_changed_controller_is_caught() 
         "{}",
         caught.stderr
     );
-    assert!(caught.stdout.contains("recorded: ControllerOutput"), "{}", caught.stdout);
+    assert!(
+        caught.stdout.contains("recorded: ControllerOutput"),
+        "{}",
+        caught.stdout
+    );
 }
 
 #[test]
 fn the_plant_and_the_observer_replay_live_against_the_recording() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    record(dir.path(), "paper-200kmh.toml", "run.mcap", &["--in-process"]);
+    record(
+        dir.path(),
+        "paper-200kmh.toml",
+        "run.mcap",
+        &["--in-process"],
+    );
     for role in ["plant", "observer"] {
         let o = run(
             Path::new(BIN),

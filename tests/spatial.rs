@@ -18,7 +18,14 @@ fn a_spatial_recording_carries_its_map_and_replays_without_the_file() {
     let o = run(
         Path::new(BIN),
         dir.path(),
-        &["run", s.to_str().unwrap(), "--in-process", "--record", "r.mcap", "--quiet"],
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--in-process",
+            "--record",
+            "r.mcap",
+            "--quiet",
+        ],
     );
     assert!(o.status.success(), "{}", o.stderr);
     let bytes = fs::read(dir.path().join("r.mcap")).unwrap();
@@ -28,7 +35,10 @@ fn a_spatial_recording_carries_its_map_and_replays_without_the_file() {
         .iter()
         .map(|a| a.name.clone())
         .collect();
-    assert!(names.contains(&"maps/line-20-spans.toml".to_string()), "{names:?}");
+    assert!(
+        names.contains(&"maps/line-20-spans.toml".to_string()),
+        "{names:?}"
+    );
     let map = summary
         .attachment_indexes
         .iter()
@@ -43,7 +53,12 @@ fn a_spatial_recording_carries_its_map_and_replays_without_the_file() {
     let elsewhere = tempfile::tempdir().unwrap();
     fs::copy(dir.path().join("r.mcap"), elsewhere.path().join("r.mcap")).unwrap();
     let replay = run(Path::new(BIN), elsewhere.path(), &["replay", "r.mcap"]);
-    assert!(replay.status.success(), "{}{}", replay.stdout, replay.stderr);
+    assert!(
+        replay.status.success(),
+        "{}{}",
+        replay.stdout,
+        replay.stderr
+    );
     assert!(
         replay.stdout.contains("identical: 30003 step messages"),
         "{}",
@@ -60,7 +75,11 @@ fn a_bad_map_is_refused_with_its_file_and_line_and_nothing_is_written() {
         text.replace("maps/line-20-spans.toml", "bad.csv"),
     )
     .unwrap();
-    fs::write(dir.path().join("bad.csv"), "s,k\n0.0,3000\n0.5,-1\n1.0,3000\n").unwrap();
+    fs::write(
+        dir.path().join("bad.csv"),
+        "s,k\n0.0,3000\n0.5,-1\n1.0,3000\n",
+    )
+    .unwrap();
     let o = run(
         Path::new(BIN),
         dir.path(),
@@ -80,7 +99,13 @@ fn the_controller_beats_the_passive_pantograph_on_every_fidelity() {
         "spatial-300kmh-unilateral.toml",
     ]
     .iter()
-    .map(|s| repo().join("scenarios").join(s).to_string_lossy().into_owned())
+    .map(|s| {
+        repo()
+            .join("scenarios")
+            .join(s)
+            .to_string_lossy()
+            .into_owned()
+    })
     .collect();
     let mut args = vec!["compare", "--json", "rows.json"];
     args.extend(scenarios.iter().map(String::as_str));

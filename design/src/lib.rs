@@ -134,8 +134,8 @@ pub struct Design {
 
 /// Designs controller and observer for a scenario's pantograph and catenary bounds.
 pub fn design(scenario: &Scenario) -> Result<Design, DesignError> {
-    let (k_min, k_max) =
-        plant::build::design_bounds(scenario).map_err(|message| DesignError::Scenario { message })?;
+    let (k_min, k_max) = plant::build::design_bounds(scenario)
+        .map_err(|message| DesignError::Scenario { message })?;
     design_for(scenario, Polytope::new(k_min, k_max))
 }
 

@@ -28,7 +28,8 @@ fn summary(prepared: &Prepared, passive: bool) -> Result<Summary, OrchestratorEr
     if passive {
         engine = engine.passive(s.controller.target_force);
     }
-    let mut b = SummaryBuilder::new(s).with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
+    let mut b =
+        SummaryBuilder::new(s).with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
     engine.run(|sample| b.add(sample))?;
     Ok(b.finish())
 }
@@ -77,7 +78,14 @@ pub fn table(rows: &[CompareRow]) -> String {
         for (what, m) in [("controlled", &r.controlled), ("passive", &r.passive)] {
             s.push_str(&format!(
                 "| {} | {} | {} | {what} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
-                r.scenario, r.fidelity, r.speed, m.mean, m.std, m.max, m.min, m.contact_loss_percent
+                r.scenario,
+                r.fidelity,
+                r.speed,
+                m.mean,
+                m.std,
+                m.max,
+                m.min,
+                m.contact_loss_percent
             ));
         }
     }

@@ -433,7 +433,13 @@ fn drive(
             k,
             |m: &pb::ObserverOutput| m.step,
         )?;
-        let c_bytes = fetch(link, &outputs[2], "the controller's outputs", k, &mut failed)?;
+        let c_bytes = fetch(
+            link,
+            &outputs[2],
+            "the controller's outputs",
+            k,
+            &mut failed,
+        )?;
         let c: pb::ControllerOutput = expect_step(
             &c_bytes,
             Role::Controller,
@@ -524,7 +530,9 @@ fn fetch(
     match link.take_pending(key) {
         Some(bytes) => Ok(bytes),
         None => Err(during_step(
-            failed.take().unwrap_or(RuntimeError::Zenoh(format!("no message on {key}"))),
+            failed
+                .take()
+                .unwrap_or(RuntimeError::Zenoh(format!("no message on {key}"))),
             k,
         )),
     }

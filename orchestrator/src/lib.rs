@@ -9,9 +9,9 @@ pub mod engine;
 pub mod plot;
 pub mod record;
 pub mod recording;
+pub mod reference;
 pub mod replay;
 pub mod scene;
-pub mod reference;
 pub mod summary;
 pub mod sweep;
 

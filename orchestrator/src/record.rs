@@ -165,7 +165,10 @@ impl Recorder {
                 .collect(),
         };
         writer
-            .write_metadata(&meta("scenario", &[("toml", info.scenario.to_toml_string())]))
+            .write_metadata(&meta(
+                "scenario",
+                &[("toml", info.scenario.to_toml_string())],
+            ))
             .map_err(e)?;
         writer
             .write_metadata(&meta("design", &[("json", info.design_json.clone())]))
@@ -175,10 +178,7 @@ impl Recorder {
                 "build",
                 &[
                     ("version", env!("CARGO_PKG_VERSION").to_string()),
-                    (
-                        "git_commit",
-                        env!("PAC_GIT_COMMIT").to_string(),
-                    ),
+                    ("git_commit", env!("PAC_GIT_COMMIT").to_string()),
                     (
                         "protocol_version",
                         protocol::wire::PROTOCOL_VERSION.to_string(),

@@ -161,9 +161,7 @@ pub fn describe(topic: &str, bytes: &[u8]) -> String {
     let text = match topic {
         "/plant/out" => wire::decode::<pb::PlantOutput>(bytes).map(|m| format!("{m:?}")),
         "/observer/out" => wire::decode::<pb::ObserverOutput>(bytes).map(|m| format!("{m:?}")),
-        "/controller/out" => {
-            wire::decode::<pb::ControllerOutput>(bytes).map(|m| format!("{m:?}"))
-        }
+        "/controller/out" => wire::decode::<pb::ControllerOutput>(bytes).map(|m| format!("{m:?}")),
         _ => Ok(format!("{} bytes", bytes.len())),
     };
     text.unwrap_or_else(|e| format!("undecodable: {e}"))

@@ -85,12 +85,11 @@ pub fn rerun(
     participants: Option<&Participants>,
     record: Option<&Path>,
 ) -> Result<Comparison, OrchestratorError> {
-    let design = design::design(&recording.scenario).map_err(|source| {
-        OrchestratorError::Design {
+    let design =
+        design::design(&recording.scenario).map_err(|source| OrchestratorError::Design {
             scenario: recording.path.clone(),
             source,
-        }
-    })?;
+        })?;
     let prepared = Prepared {
         path: recording.path.clone(),
         scenario: recording.scenario.clone(),
@@ -155,9 +154,7 @@ pub fn rerun(
 /// Compares the step channels of two recordings message by message.
 pub fn compare_steps(recorded: &Recording, replayed: &Recording) -> Comparison {
     let mut c = Comparison::new();
-    let n = recorded
-        .complete_steps()
-        .max(replayed.complete_steps());
+    let n = recorded.complete_steps().max(replayed.complete_steps());
     for k in 0..n {
         for topic in STEP_TOPICS {
             let get = |r: &Recording| r.steps.get(topic).and_then(|v| v.get(k)).cloned();
@@ -227,7 +224,8 @@ pub fn replace(
     let live = replacement.role;
     let live_output = keys::output(&run, live);
     link.subscribe(&live_output).map_err(runtime_error)?;
-    link.subscribe(&keys::ready(&run, live)).map_err(runtime_error)?;
+    link.subscribe(&keys::ready(&run, live))
+        .map_err(runtime_error)?;
     link.watch_liveliness(&keys::alive_any(&run))
         .map_err(runtime_error)?;
     link.watch_liveliness(&keys::subscribed_any(&run))
@@ -252,10 +250,7 @@ pub fn replace(
         "--timeout".into(),
         replacement.timeout.to_string(),
     ];
-    let children = Children::spawn(
-        vec![(live, replacement.program.clone(), child_args)],
-        &link,
-    )?;
+    let children = Children::spawn(vec![(live, replacement.program.clone(), child_args)], &link)?;
     let timeout = Duration::from_secs_f64(replacement.timeout.clamp(0.001, 1e6));
     let result = drive_replacement(
         &mut link,

@@ -232,7 +232,10 @@ mod tests {
         assert_eq!(r.contact_loss_percent, 25.0);
         // 3 s window at 0.78 s per span: 3 whole periods.
         assert_eq!(r.whole_periods, 3);
-        assert_eq!(r.outside_design_bounds, 0, "no bounds given, nothing counted");
+        assert_eq!(
+            r.outside_design_bounds, 0,
+            "no bounds given, nothing counted"
+        );
     }
 
     #[test]
@@ -252,6 +255,8 @@ mod tests {
         let r = b.finish();
         assert_eq!(r.outside_design_bounds, 2);
         assert_eq!(r.first_outside_t, Some(0.5));
-        assert!(r.to_text().contains("left the design's bounds at 2 samples"));
+        assert!(r
+            .to_text()
+            .contains("left the design's bounds at 2 samples"));
     }
 }

@@ -26,9 +26,10 @@ pub fn catenary(s: &Scenario) -> Result<Box<dyn Catenary>, String> {
 pub fn spatial_map(s: &Scenario) -> Result<SpatialMap, String> {
     let c = &s.catenary;
     let name = c.map.as_deref().unwrap_or("map");
-    let text = c.map_data.as_deref().ok_or_else(|| {
-        format!("catenary.map: the map {name} was not loaded with the scenario")
-    })?;
+    let text = c
+        .map_data
+        .as_deref()
+        .ok_or_else(|| format!("catenary.map: the map {name} was not loaded with the scenario"))?;
     let path = Path::new(name);
     let format = MapFormat::of(path).map_err(|e| e.to_string())?;
     SpatialMap::from_text(text, format, path).map_err(|e| e.to_string())

@@ -10,9 +10,9 @@ use protocol::signals::PlantOutput;
 use protocol::{CoSimulation, Scenario, Snapshot, StepError};
 
 use crate::catenary::Catenary;
-use crate::{Contact, SpeedProfile};
 use crate::integrator::rk4_step;
 use crate::model::Pantograph;
+use crate::{Contact, SpeedProfile};
 
 const NAME: &str = "plant";
 

@@ -308,14 +308,24 @@ impl Scenario {
                         "required for model = \"spatial-map\" (a .toml or .csv stiffness map)",
                     ));
                 }
-                for (key, present) in [("catenary.v", c.v.is_some()), ("catenary.span", c.span.is_some())] {
+                for (key, present) in [
+                    ("catenary.v", c.v.is_some()),
+                    ("catenary.span", c.span.is_some()),
+                ] {
                     if present {
-                        return Err(check.invalid(key, "only for model = \"two-stiffness\" (a map has its own spans)"));
+                        return Err(check.invalid(
+                            key,
+                            "only for model = \"two-stiffness\" (a map has its own spans)",
+                        ));
                     }
                 }
                 if let Some(m) = c.bounds_margin {
                     if !(m.is_finite() && (0.0..1.0).contains(&m)) {
-                        return Err(check.range("catenary.bounds_margin", m, "0 <= margin < 1 (fraction)"));
+                        return Err(check.range(
+                            "catenary.bounds_margin",
+                            m,
+                            "0 <= margin < 1 (fraction)",
+                        ));
                     }
                 }
             }
@@ -601,7 +611,8 @@ mod tests {
         let data = s.catenary.map_data.clone().unwrap();
         assert!(data.contains("[[span]]"));
         // The TOML a run records and sends parses back, map included, without the file.
-        let back = Scenario::from_toml_str(&s.to_toml_string(), Path::new("elsewhere.toml")).unwrap();
+        let back =
+            Scenario::from_toml_str(&s.to_toml_string(), Path::new("elsewhere.toml")).unwrap();
         assert_eq!(back, s);
     }
 
@@ -610,7 +621,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("pac-scenario-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("s.toml");
-        std::fs::write(&path, SPATIAL.replace("maps/line-20-spans.toml", "maps/none.toml")).unwrap();
+        std::fs::write(
+            &path,
+            SPATIAL.replace("maps/line-20-spans.toml", "maps/none.toml"),
+        )
+        .unwrap();
         let e = Scenario::load(&path).unwrap_err().to_string();
         assert!(e.contains("catenary.map") && e.contains("none.toml"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
@@ -633,14 +648,26 @@ mod tests {
 
     #[test]
     fn speed_is_either_constant_or_a_profile_of_increasing_points() {
-        let both = with("speed_kmh = 300.0", "speed_kmh = 300.0\nspeed_profile = \"time\"\nspeed_points = [[0.0, 1.0]]");
+        let both = with(
+            "speed_kmh = 300.0",
+            "speed_kmh = 300.0\nspeed_profile = \"time\"\nspeed_points = [[0.0, 1.0]]",
+        );
         assert_eq!(invalid_key(&both), "train");
-        assert_eq!(invalid_key(&with("speed_kmh = 300.0", "")), "train.speed_kmh");
-        let unsorted = SPATIAL.replace("[[0.0, 200.0], [10.0, 320.0]]", "[[0.0, 200.0], [0.0, 320.0]]");
+        assert_eq!(
+            invalid_key(&with("speed_kmh = 300.0", "")),
+            "train.speed_kmh"
+        );
+        let unsorted = SPATIAL.replace(
+            "[[0.0, 200.0], [10.0, 320.0]]",
+            "[[0.0, 200.0], [0.0, 320.0]]",
+        );
         assert_eq!(out_of_range_key(&unsorted), "train.speed_points[1]");
         let at_rest = SPATIAL
             .replace("speed_profile = \"time\"", "speed_profile = \"position\"")
-            .replace("[[0.0, 200.0], [10.0, 320.0]]", "[[0.0, 0.0], [100.0, 320.0]]");
+            .replace(
+                "[[0.0, 200.0], [10.0, 320.0]]",
+                "[[0.0, 0.0], [100.0, 320.0]]",
+            );
         assert_eq!(out_of_range_key(&at_rest), "train.speed_points[0]");
         let contact = SPATIAL.replace("contact = \"bilateral\"", "contact = \"sticky\"");
         assert!(matches!(parse(&contact), Err(ScenarioError::Parse { .. })));

@@ -210,14 +210,23 @@ impl Instantiation {
             )));
         }
         // Name the first bad field, so a peer sending garbage can be told what it got wrong.
-        let gains = [("controller_gain", &m.controller_gain), ("observer_gain", g)];
+        let gains = [
+            ("controller_gain", &m.controller_gain),
+            ("observer_gain", g),
+        ];
         for (field, values) in gains {
             if let Some(i) = values.iter().position(|x| !x.is_finite()) {
-                return Err(invalid(format!("{field}[{i}] = {}: must be finite", values[i])));
+                return Err(invalid(format!(
+                    "{field}[{i}] = {}: must be finite",
+                    values[i]
+                )));
             }
         }
         if !(m.k_min.is_finite() && m.k_min > 0.0) {
-            return Err(invalid(format!("k_min = {}: must be finite and > 0", m.k_min)));
+            return Err(invalid(format!(
+                "k_min = {}: must be finite and > 0",
+                m.k_min
+            )));
         }
         if !(m.k_max.is_finite() && m.k_max >= m.k_min) {
             return Err(invalid(format!(

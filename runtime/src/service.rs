@@ -34,7 +34,13 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
     };
     let mut connect = service.connect.clone();
     // A port-0 listener has no address to dial; gossip through the hub introduces the run.
-    connect.extend(service.listen.iter().filter(|e| !e.ends_with(":0")).cloned());
+    connect.extend(
+        service
+            .listen
+            .iter()
+            .filter(|e| !e.ends_with(":0"))
+            .cloned(),
+    );
     ZenohArgs {
         run: run.to_string(),
         listen,

@@ -167,4 +167,3 @@ pub fn await_exit(pid: i32, timeout: std::time::Duration) -> bool {
         n == 1
     }
 }
-

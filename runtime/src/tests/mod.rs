@@ -6,8 +6,14 @@ fn strings(items: &[&str]) -> Vec<String> {
 
 #[test]
 fn a_session_that_only_dials_listens_where_it_can_be_reached() {
-    assert_eq!(default_listen(&strings(&["tcp/127.0.0.1:7447"])), ["tcp/127.0.0.1:0"]);
-    assert_eq!(default_listen(&strings(&["tcp/localhost:7447"])), ["tcp/127.0.0.1:0"]);
+    assert_eq!(
+        default_listen(&strings(&["tcp/127.0.0.1:7447"])),
+        ["tcp/127.0.0.1:0"]
+    );
+    assert_eq!(
+        default_listen(&strings(&["tcp/localhost:7447"])),
+        ["tcp/127.0.0.1:0"]
+    );
     assert_eq!(
         default_listen(&strings(&["tcp/127.0.0.1:7447", "tcp/10.231.0.1:7447"])),
         ["tcp/0.0.0.0:0"]
