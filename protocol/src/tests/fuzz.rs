@@ -686,6 +686,9 @@ fn expected_complaint(m: &pb::Instantiate) -> Option<String> {
     if !(m.k_max.is_finite() && m.k_max >= m.k_min) {
         return Some("k_max".into());
     }
+    if m.observer_substeps > wire::MAX_OBSERVER_SUBSTEPS {
+        return Some("observer_substeps".into());
+    }
     None
 }
 
