@@ -150,7 +150,7 @@ pub fn distributed(
     let participants = crate::distributed::Participants::Local {
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
-        lowlatency: false,
+        queued: false,
         fault: None,
     };
     let path = std::env::temp_dir().join(format!(

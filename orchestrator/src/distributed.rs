@@ -31,7 +31,8 @@ pub enum Participants {
     Local {
         bin_dir: PathBuf,
         timeout: f64,
-        lowlatency: bool,
+        /// Zenoh's queued transport instead of the low-latency one.
+        queued: bool,
         /// Fault injection for tests: this participant kills itself at this step.
         fault: Option<(Role, u64)>,
     },
@@ -82,7 +83,7 @@ impl Children {
         run: &str,
         connect: &str,
         timeout: f64,
-        lowlatency: bool,
+        queued: bool,
         fault: Option<(Role, u64)>,
         link: &Link,
     ) -> Result<Children, OrchestratorError> {
@@ -103,8 +104,8 @@ impl Children {
                 .iter()
                 .map(|s| s.to_string())
                 .collect();
-                if lowlatency {
-                    args.push("--lowlatency".into());
+                if queued {
+                    args.push("--queued-transport".into());
                 }
                 if let Some((_, step)) = fault.filter(|(r, _)| r == role) {
                     args.extend(["--kill-self-at-step".into(), step.to_string()]);
@@ -215,7 +216,7 @@ pub fn run(
         Participants::Local {
             bin_dir,
             timeout,
-            lowlatency,
+            queued,
             fault,
         } => {
             let run = format!("local-{}-{}", std::process::id(), unique_suffix());
@@ -224,7 +225,7 @@ pub fn run(
                 run,
                 listen: vec![endpoint.clone()],
                 timeout: *timeout,
-                lowlatency: *lowlatency,
+                queued: *queued,
                 ..ZenohArgs::default()
             };
             (args, Some((bin_dir.clone(), endpoint, *fault)))
@@ -237,7 +238,7 @@ pub fn run(
             &args.run,
             endpoint,
             args.timeout,
-            args.lowlatency,
+            args.queued,
             *fault,
             &link,
         )?),
@@ -357,9 +358,23 @@ fn drive(
             link.put(&keys::instantiate(run, *role), message.clone())?;
         }
         let ready_keys: Vec<String> = waiting.iter().map(|r| keys::ready(run, *r)).collect();
-        link.wait_any(&ready_keys, RETRY)?;
+        // A participant that refuses answers Ready with the reason and exits: its liveliness
+        // may vanish before the answer is read. Read the answers first; they say why.
+        let mut lost = None;
+        match link.wait_any(&ready_keys, RETRY) {
+            Ok(_) => {}
+            Err(e @ (RuntimeError::Lost { .. } | RuntimeError::Failure { .. })) => {
+                link.drain_for(FAILURE_GRACE);
+                lost = Some(e);
+            }
+            Err(e) => return Err(e),
+        }
         for role in waiting.clone() {
-            let Some(bytes) = link.try_next(&keys::ready(run, role))? else {
+            let bytes = match lost {
+                Some(_) => link.take_pending(&keys::ready(run, role)),
+                None => link.try_next(&keys::ready(run, role))?,
+            };
+            let Some(bytes) = bytes else {
                 continue;
             };
             record(recorder, "/ready", 0, &bytes)?;
@@ -380,6 +395,9 @@ fn drive(
             }
             hosts.push((role, ready.host));
             waiting.retain(|r| *r != role);
+        }
+        if let Some(e) = lost {
+            return Err(e);
         }
     }
     hosts.sort_by_key(|(r, _)| *r as i32);

@@ -288,7 +288,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                     distributed::Participants::Local {
                         bin_dir: distributed::default_bin_dir(),
                         timeout: zenoh.timeout,
-                        lowlatency: zenoh.lowlatency,
+                        queued: zenoh.queued,
                         fault,
                     }
                 };

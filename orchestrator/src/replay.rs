@@ -126,7 +126,7 @@ pub fn rerun(
         let local = Participants::Local {
             bin_dir: distributed::default_bin_dir(),
             timeout: 30.0,
-            lowlatency: false,
+            queued: false,
             fault: None,
         };
         distributed::run(

@@ -26,11 +26,12 @@ pub struct ZenohArgs {
     /// How long to wait for a peer or a message before giving up, s.
     #[arg(long, default_value_t = 30.0)]
     pub timeout: f64,
-    /// Zenoh's low-latency unicast transport: about 20 % more steps/s on 2 cores. Every session
-    /// of a run must agree. Not for `serve`: Zenoh 1.10's low-latency transport can deadlock in a
-    /// process that hosts several sessions.
-    #[arg(long)]
-    pub lowlatency: bool,
+    /// Zenoh's queued unicast transport instead of the low-latency one. Each link uses the
+    /// low-latency transport only when both ends ask for it, so mixed runs still connect.
+    /// `serve` and `sweep` always use the queued one: Zenoh 1.10's low-latency transport can
+    /// deadlock in a process that hosts several sessions.
+    #[arg(long = "queued-transport")]
+    pub queued: bool,
     /// Fault injection for tests: SIGKILL this process when it reaches this step.
     #[arg(long, hide = true, value_name = "STEP")]
     pub kill_self_at_step: Option<u64>,
@@ -47,7 +48,7 @@ impl Default for ZenohArgs {
             listen: Vec::new(),
             zenoh_config: None,
             timeout: 30.0,
-            lowlatency: false,
+            queued: false,
             kill_self_at_step: None,
             protocol_version: PROTOCOL_VERSION,
         }
@@ -55,7 +56,7 @@ impl Default for ZenohArgs {
 }
 
 impl ZenohArgs {
-    /// The Zenoh configuration: peer mode, the default queued transport unless `--lowlatency`,
+    /// The Zenoh configuration: peer mode, the low-latency transport unless `--queued-transport`,
     /// explicit endpoints; multicast scouting only when no endpoint is given.
     pub fn config(&self) -> Result<Config, RuntimeError> {
         let mut config = match &self.zenoh_config {
@@ -66,7 +67,8 @@ impl ZenohArgs {
             None => {
                 let mut c = Config::default();
                 set(&mut c, "mode", "\"peer\"")?;
-                if self.lowlatency {
+                // On these 2-core machines the low-latency transport gives ~25 % more steps/s.
+                if !self.queued {
                     set(&mut c, "transport/unicast/lowlatency", "true")?;
                     set(&mut c, "transport/unicast/qos/enabled", "false")?;
                 }

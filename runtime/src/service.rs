@@ -45,6 +45,8 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
         run: run.to_string(),
         listen,
         connect,
+        // Several sessions in one process: Zenoh 1.10's low-latency transport can deadlock.
+        queued: true,
         ..service.clone()
     }
 }
@@ -57,7 +59,11 @@ pub fn serve(
     role: Role,
     participant: fn(&ZenohArgs) -> Result<(), RuntimeError>,
 ) -> Result<(), RuntimeError> {
-    let mut link = Link::open(args, role)?;
+    let service_args = ZenohArgs {
+        queued: true,
+        ..args.clone()
+    };
+    let mut link = Link::open(&service_args, role)?;
     link.subscribe(&format!("pac/*/{}/instantiate", role.name()))?;
     link.declare_token(&service_token(role))?;
     let mut hosted = HashSet::new();

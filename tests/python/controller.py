@@ -33,7 +33,7 @@ def main():
     ap.add_argument("--connect", action="append", default=[])
     ap.add_argument("--descriptor", required=True)
     ap.add_argument("--timeout", type=float, default=30.0)
-    ap.add_argument("--lowlatency", action="store_true")
+    ap.add_argument("--queued-transport", action="store_true")
     args = ap.parse_args()
     pb = message_classes(args.descriptor)
     run = args.run
@@ -41,7 +41,7 @@ def main():
     # The same transport settings as the Rust participants (the low-latency transport must match).
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
-    if args.lowlatency:
+    if not args.queued_transport:
         conf.insert_json5("transport/unicast/lowlatency", "true")
         conf.insert_json5("transport/unicast/qos/enabled", "false")
     conf.insert_json5("scouting/gossip/autoconnect_strategy", '"greater-zid"')

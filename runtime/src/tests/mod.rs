@@ -30,7 +30,16 @@ fn a_dialling_session_gets_a_listener_in_its_config() {
     let listen = config.get_json("listen/endpoints").unwrap();
     assert!(listen.contains("tcp/127.0.0.1:0"), "{listen}");
     let lowlatency = config.get_json("transport/unicast/lowlatency").unwrap();
-    assert_eq!(lowlatency, "false");
+    assert_eq!(lowlatency, "true");
+    let queued = ZenohArgs {
+        queued: true,
+        ..args.clone()
+    };
+    let config = queued.config().unwrap();
+    assert_eq!(
+        config.get_json("transport/unicast/lowlatency").unwrap(),
+        "false"
+    );
 }
 
 #[test]
