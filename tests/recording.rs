@@ -82,21 +82,13 @@ fn distributed_and_in_process_recordings_hold_the_same_step_messages() {
 fn the_python_mcap_reader_decodes_every_message() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    let s = repo().join("scenarios/paper-200kmh.toml");
-    let out = run(
-        Path::new(BIN),
+    common::record_run(
+        BIN,
         dir.path(),
-        &[
-            "run",
-            s.to_str().unwrap(),
-            "--record",
-            "r.mcap",
-            "--csv",
-            "r.csv",
-            "--quiet",
-        ],
+        "paper-200kmh.toml",
+        "r.mcap",
+        &["--csv", "r.csv"],
     );
-    assert!(out.status.success(), "{}", out.stderr);
     let script = repo().join("tests/python/read_recording.py");
     let py = run(&python(), dir.path(), &[script.to_str().unwrap(), "r.mcap"]);
     assert!(py.status.success(), "{}{}", py.stdout, py.stderr);
@@ -206,20 +198,13 @@ fn a_killed_orchestrator_leaves_every_message_but_the_open_chunk() {
 fn rerun_checks_and_converts_a_recording_and_finds_the_3d_view() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    let s = repo().join("scenarios/paper-200kmh.toml");
-    let out = run(
-        Path::new(BIN),
+    common::record_run(
+        BIN,
         dir.path(),
-        &[
-            "run",
-            s.to_str().unwrap(),
-            "--in-process",
-            "--record",
-            "r.mcap",
-            "--quiet",
-        ],
+        "paper-200kmh.toml",
+        "r.mcap",
+        &["--in-process"],
     );
-    assert!(out.status.success(), "{}", out.stderr);
     // rerun's CLI from the venv's rerun-sdk, with its settings kept inside the test directory.
     let rerun = python().with_file_name("rerun");
     let rerun_cmd = |args: &[&str]| {

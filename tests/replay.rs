@@ -11,19 +11,11 @@ use common::{repo, run};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
 
-fn record(dir: &Path, scenario: &str, out: &str, extra: &[&str]) {
-    let s = repo().join("scenarios").join(scenario);
-    let mut args = vec!["run", s.to_str().unwrap(), "--record", out, "--quiet"];
-    args.extend(extra);
-    let o = run(Path::new(BIN), dir, &args);
-    assert!(o.status.success(), "{}", o.stderr);
-}
-
 #[test]
 fn a_fresh_recording_replays_byte_for_byte_and_a_changed_controller_is_caught() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    record(dir.path(), "paper.toml", "run.mcap", &[]);
+    common::record_run(BIN, dir.path(), "paper.toml", "run.mcap", &[]);
 
     let same = run(Path::new(BIN), dir.path(), &["replay", "run.mcap"]);
     assert!(same.status.success(), "{}{}", same.stdout, same.stderr);
@@ -89,7 +81,8 @@ fn a_fresh_recording_replays_byte_for_byte_and_a_changed_controller_is_caught() 
 fn the_plant_and_the_observer_replay_live_against_the_recording() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    record(
+    common::record_run(
+        BIN,
         dir.path(),
         "paper-200kmh.toml",
         "run.mcap",
@@ -110,7 +103,8 @@ fn the_plant_and_the_observer_replay_live_against_the_recording() {
 fn csv_and_figures_come_back_out_of_a_recording() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    record(
+    common::record_run(
+        BIN,
         dir.path(),
         "paper-200kmh.toml",
         "run.mcap",

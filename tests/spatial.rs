@@ -14,20 +14,13 @@ const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
 fn a_spatial_recording_carries_its_map_and_replays_without_the_file() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    let s = repo().join("scenarios/spatial-speed-ramp.toml");
-    let o = run(
-        Path::new(BIN),
+    common::record_run(
+        BIN,
         dir.path(),
-        &[
-            "run",
-            s.to_str().unwrap(),
-            "--in-process",
-            "--record",
-            "r.mcap",
-            "--quiet",
-        ],
+        "spatial-speed-ramp.toml",
+        "r.mcap",
+        &["--in-process"],
     );
-    assert!(o.status.success(), "{}", o.stderr);
     let bytes = fs::read(dir.path().join("r.mcap")).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let names: Vec<String> = summary

@@ -167,3 +167,13 @@ pub fn await_exit(pid: i32, timeout: std::time::Duration) -> bool {
         n == 1
     }
 }
+
+/// Runs a shipped scenario with `bin` (the orchestrator), recording to `out` in `dir`; the run
+/// must succeed.
+pub fn record_run(bin: &str, dir: &Path, scenario: &str, out: &str, extra: &[&str]) {
+    let s = repo().join("scenarios").join(scenario);
+    let mut args = vec!["run", s.to_str().unwrap(), "--record", out, "--quiet"];
+    args.extend(extra);
+    let o = run(Path::new(bin), dir, &args);
+    assert!(o.status.success(), "{scenario}: {}", o.stderr);
+}
