@@ -150,3 +150,78 @@ fn a_file_that_is_not_a_recording_is_refused_with_its_name() {
     }
     assert!(!dir.path().join("out.csv").exists());
 }
+
+#[test]
+fn publish_waits_for_a_subscriber_and_delivers_every_step_message() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    common::record_run(
+        BIN,
+        dir.path(),
+        "paper-200kmh.toml",
+        "r.mcap",
+        &["--in-process"],
+    );
+    let endpoint = format!("tcp/127.0.0.1:{}", common::free_port());
+    // The publisher starts first and waits; the tool joins later.
+    let publisher = common::start(
+        Path::new(BIN),
+        dir.path(),
+        "publish",
+        &[
+            "replay",
+            "r.mcap",
+            "--publish",
+            "--speed",
+            "0",
+            "--run",
+            "live",
+            "--listen",
+            &endpoint,
+            "--timeout",
+            "60",
+        ],
+    );
+    let script = repo().join("tests/python/subscribe.py");
+    let tool = common::start(
+        &common::python(),
+        dir.path(),
+        "subscribe",
+        &[
+            script.to_str().unwrap(),
+            "--run",
+            "live",
+            "--connect",
+            &endpoint,
+            "--expect",
+            "15003",
+        ],
+    );
+    let published = publisher.finish();
+    assert!(published.status.success(), "{}", published.stderr);
+    assert!(
+        published.stdout.contains("published 15003"),
+        "{}",
+        published.stdout
+    );
+    let got = tool.finish();
+    assert!(got.status.success(), "{}", got.stderr);
+    let line = got.stdout.lines().last().unwrap_or_default();
+    let report: serde_json::Value = serde_json::from_str(line).unwrap();
+    // Every message, in order: the last one of each participant is the recording's last.
+    let bytes = fs::read(dir.path().join("r.mcap")).unwrap();
+    let mut last = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        last.insert(m.channel.topic.clone(), m.data.into_owned());
+    }
+    for role in ["plant", "observer", "controller"] {
+        let key = format!("pac/live/{role}/out");
+        assert_eq!(report["counts"][&key], 5001, "{key}: {report}");
+        let hex: String = last[&format!("/{role}/out")]
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(report["last"][&key], hex, "{key}");
+    }
+}

@@ -355,7 +355,8 @@ fn topic_of(role: Role) -> &'static str {
 }
 
 /// Publishes a recording's step messages on Zenoh under run id `args.run`, paced at `speed` ×
-/// simulation time (0 = as fast as possible). Returns the number of messages published.
+/// simulation time (0 = as fast as possible), once a subscriber of the plant's outputs is there
+/// (within `--timeout`). Returns the number of messages published.
 pub fn publish(
     recording: &Recording,
     args: &ZenohArgs,
@@ -363,6 +364,9 @@ pub fn publish(
 ) -> Result<u64, OrchestratorError> {
     let mut link = Link::open(args, Role::Orchestrator).map_err(runtime_error)?;
     let run = link.run_id().to_string();
+    // Published data nobody receives is gone: wait for the viewer or tool first.
+    link.wait_subscriber(&keys::output(&run, Role::Plant), args.timeout())
+        .map_err(runtime_error)?;
     let h = recording.scenario.simulation.step;
     let start = Instant::now();
     let mut published = 0;

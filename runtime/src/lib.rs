@@ -473,6 +473,31 @@ impl Link {
         }
     }
 
+    /// Waits until some subscriber matches `key` (a viewer or tool that wants the data).
+    pub fn wait_subscriber(&self, key: &str, timeout: Duration) -> Result<(), RuntimeError> {
+        let publisher = self
+            .session
+            .declare_publisher(key.to_string())
+            .wait()
+            .map_err(zerr)?;
+        let listener = publisher.matching_listener().wait().map_err(zerr)?;
+        if publisher.matching_status().wait().map_err(zerr)?.matching() {
+            return Ok(());
+        }
+        let deadline = Instant::now() + timeout;
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            match listener.recv_timeout(left) {
+                Ok(Some(status)) if status.matching() => return Ok(()),
+                Ok(Some(_)) => {}
+                Ok(None) | Err(_) => break,
+            }
+        }
+        Err(RuntimeError::Timeout {
+            what: format!("a subscriber of {key}"),
+            seconds: timeout.as_secs_f64(),
+        })
+    }
+
     /// Whether a liveliness token is currently present.
     pub fn is_live(&self, key: &str) -> bool {
         self.live.contains(key)
