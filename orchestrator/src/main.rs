@@ -203,6 +203,17 @@ fn write_file(path: &Path, text: &str) -> Result<(), OrchestratorError> {
     })
 }
 
+/// Writes `value` as pretty JSON to `path`, when one was asked for.
+fn write_json(path: Option<&Path>, value: &impl serde::Serialize) -> Result<(), OrchestratorError> {
+    match path {
+        Some(path) => write_file(
+            path,
+            &serde_json::to_string_pretty(value).unwrap_or_default(),
+        ),
+        None => Ok(()),
+    }
+}
+
 fn execute(command: Command) -> Result<(), OrchestratorError> {
     match command {
         Command::Run {
@@ -316,12 +327,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             };
             bar.finish_and_clear();
             let recorded = recorder.map(|r| r.finish()).transpose()?;
-            if let Some(path) = &summary_json {
-                write_file(
-                    path,
-                    &serde_json::to_string_pretty(&summary).unwrap_or_default(),
-                )?;
-            }
+            write_json(summary_json.as_deref(), &summary)?;
             if !quiet {
                 println!(
                     "{}: {} steps of {} s, {mode}, design solved in {:.2} ms",
@@ -422,12 +428,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 5.0 / report.design_ms
             );
             if in_process {
-                if let Some(path) = json {
-                    write_file(
-                        &path,
-                        &serde_json::to_string_pretty(&report).unwrap_or_default(),
-                    )?;
-                }
+                write_json(json.as_deref(), &report)?;
                 return Ok(());
             }
             // Distributed figures: the ring and the run alternate so both see the same machine.
@@ -485,12 +486,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 "  recorded     {:>12.0} steps/s   (overhead {:.3}; target <= 0.05)",
                 full.distributed_recorded_steps_per_s, full.recording_overhead
             );
-            if let Some(path) = json {
-                write_file(
-                    &path,
-                    &serde_json::to_string_pretty(&full).unwrap_or_default(),
-                )?;
-            }
+            write_json(json.as_deref(), &full)?;
             Ok(())
         }
         Command::Sweep {
@@ -514,12 +510,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             };
             let rows = sweep::run(&prepared, &speeds, &gammas, jobs, &zenoh)?;
             print!("{}", sweep::table(&rows));
-            if let Some(path) = json {
-                write_file(
-                    &path,
-                    &serde_json::to_string_pretty(&rows).unwrap_or_default(),
-                )?;
-            }
+            write_json(json.as_deref(), &rows)?;
             Ok(())
         }
         Command::Replay {
@@ -605,12 +596,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             let paths: Vec<&Path> = scenarios.iter().map(PathBuf::as_path).collect();
             let rows = orchestrator::compare::compare(&paths)?;
             print!("{}", orchestrator::compare::table(&rows));
-            if let Some(path) = json {
-                write_file(
-                    &path,
-                    &serde_json::to_string_pretty(&rows).unwrap_or_default(),
-                )?;
-            }
+            write_json(json.as_deref(), &rows)?;
             Ok(())
         }
         Command::Export { recording, csv } => {

@@ -50,10 +50,20 @@ impl Plant {
     }
 
     /// The scenario's plant with another catenary (bilateral contact, the scenario's motion).
-    pub fn with_catenary(scenario: &Scenario, catenary: Box<dyn Catenary>) -> Plant {
-        let motion =
-            crate::build::motion(scenario).unwrap_or(SpeedProfile::Constant { speed: 0.0 });
-        Plant::with_parts(scenario, catenary, motion, Contact::Bilateral)
+    pub fn with_catenary(
+        scenario: &Scenario,
+        catenary: Box<dyn Catenary>,
+    ) -> Result<Plant, StepError> {
+        let motion = crate::build::motion(scenario).map_err(|message| StepError::Setup {
+            participant: NAME,
+            message,
+        })?;
+        Ok(Plant::with_parts(
+            scenario,
+            catenary,
+            motion,
+            Contact::Bilateral,
+        ))
     }
 
     pub fn with_parts(

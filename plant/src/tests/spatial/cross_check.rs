@@ -73,7 +73,7 @@ fn plant_under_a_cosine_map_reproduces_the_paper_plant() {
     )
     .unwrap();
     let mut paper = Plant::new(&scenario).unwrap();
-    let mut spatial = Plant::with_catenary(&scenario, Box::new(cosine_map(20)));
+    let mut spatial = Plant::with_catenary(&scenario, Box::new(cosine_map(20))).unwrap();
     paper.initialize().unwrap();
     spatial.initialize().unwrap();
     let (mut worst_force, mut worst_state) = (0.0f64, 0.0f64);
