@@ -13,6 +13,7 @@ pub mod recorded;
 pub mod recording;
 pub mod reference;
 pub mod replay;
+pub mod rest;
 pub mod resume;
 pub mod sampled;
 pub mod scene;
@@ -82,6 +83,16 @@ pub enum OrchestratorError {
         spectral_limit: Option<f64>,
         spectral_radius: f64,
         contraction: f64,
+    },
+    #[error("{}: the designed loop is {verdict} on the finite-element line at rest at the {place} (s = {position} m): its response to a kick grows at {growth_rate:+.3}/s at {frequency:.2} Hz, smallest contact force {min_force:.1} N (orchestrator design prints the check); pass --uncertified to run it anyway", path.display())]
+    UnstableAtRest {
+        path: PathBuf,
+        place: &'static str,
+        position: f64,
+        growth_rate: f64,
+        frequency: f64,
+        min_force: f64,
+        verdict: &'static str,
     },
     #[error("distributed run failed: {0}")]
     Runtime(runtime::RuntimeError),

@@ -324,6 +324,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             };
             let prepared = orchestrator::prepare(&scenario)?;
             let certificate = orchestrator::sampled::require(&prepared, uncertified)?;
+            let at_rest = orchestrator::rest::require(&prepared, uncertified)?;
             let mode = if in_process {
                 "in-process"
             } else {
@@ -424,6 +425,9 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 if !certificate.certificate.certified {
                     print!("WARNING: {}", certificate.to_text());
                 }
+                if let Some(check) = at_rest.as_ref().filter(|c| !c.stable()) {
+                    print!("WARNING: {}", check.to_text());
+                }
                 if let Some(path) = &recorded {
                     println!("recording: {}", path.display());
                 }
@@ -468,6 +472,11 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
                 prepared.design.as_ref(),
             )?;
             print!("{}", certificate.to_text());
+            let at_rest =
+                orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
+            if let Some(check) = &at_rest {
+                print!("{}", check.to_text());
+            }
             if let Some(path) = json {
                 write_file(&path, &report.to_json())?;
             }
