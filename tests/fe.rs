@@ -1,5 +1,6 @@
 //! The finite-element plant end to end: a short FE run distributed and in-process gives the
-//! same run table byte for byte, and `orchestrator validate en50318` prints the EN 50318 table.
+//! same run table byte for byte, the check at rest refuses the design it calls unstable and the
+//! run confirms it, and `orchestrator validate en50318` prints the EN 50318 table.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -42,12 +43,12 @@ fn text(o: &Output) -> String {
     )
 }
 
-/// The shipped 300 km/h FE scenario cut to 1 s (83 m from the first interior support), its
+/// A shipped 300 km/h FE scenario cut to 1 s (83 m from the first interior support), its
 /// catenary file by absolute path.
-fn short_scenario(dir: &Path) -> PathBuf {
-    let shipped = fs::read_to_string(repo().join("scenarios/fe-en50318-300kmh.toml")).unwrap();
+fn short_scenario(dir: &Path, shipped: &str) -> PathBuf {
+    let text = fs::read_to_string(repo().join("scenarios").join(shipped)).unwrap();
     let catenary = repo().join("scenarios/en50318/catenary.toml");
-    let text = shipped
+    let text = text
         .replace(
             "fe = \"en50318/catenary.toml\"",
             &format!("fe = {:?}", catenary.to_string_lossy()),
@@ -55,15 +56,16 @@ fn short_scenario(dir: &Path) -> PathBuf {
         .replace("duration = 3.6", "duration = 1.0")
         .replace("evaluate_from = 2.16", "evaluate_from = 0.5");
     assert!(text.contains("duration = 1.0") && text.contains("evaluate_from = 0.5"));
-    let path = dir.join("fe-short.toml");
+    let path = dir.join(shipped);
     fs::write(&path, text).unwrap();
     path
 }
 
+/// The FE scenario with the catenary-aware design, actuator, sensors and their noise.
 #[test]
 fn a_short_fe_run_is_the_same_distributed_and_in_process() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = short_scenario(dir.path());
+    let scenario = short_scenario(dir.path(), "fe-active-300kmh.toml");
     let s = scenario.to_string_lossy();
     let distributed = run(
         dir.path(),
@@ -94,6 +96,61 @@ fn a_short_fe_run_is_the_same_distributed_and_in_process() {
     );
     assert!(d == i, "distributed and in-process run tables differ");
     assert!(fs::metadata(dir.path().join("d.mcap")).unwrap().len() > 0);
+}
+
+/// Column `name` of a run CSV.
+fn column(csv: &Path, name: &str) -> Vec<f64> {
+    let text = fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let j = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(j).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Item 4 of issue 12: the check at rest refuses the paper's design on the FE line (exit 2,
+/// nothing recorded), and the moving run it refused confirms it: forced with --uncertified, the
+/// head loses contact (a contact force of 0 N) and swings far beyond the passive pantograph's
+/// range. The catenary-aware design it accepts runs without losing contact (the same 1 s).
+#[test]
+fn the_check_at_rest_refuses_the_paper_design_on_the_fe_line_and_the_run_confirms_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = short_scenario(dir.path(), "fe-en50318-300kmh.toml");
+    let p = paper.to_string_lossy();
+    let refused = run(dir.path(), &["run", &p, "--record", "refused.mcap", "--quiet"]);
+    let said = text(&refused);
+    assert_eq!(refused.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("UNSTABLE on the finite-element line at rest") && said.contains("--uncertified"),
+        "{said}"
+    );
+    assert!(!dir.path().join("refused.mcap").exists(), "nothing written");
+    let forced = run(
+        dir.path(),
+        &["run", &p, "--uncertified", "--in-process", "--csv", "paper.csv", "--no-record"],
+    );
+    assert!(forced.status.success(), "{}", text(&forced));
+    assert!(text(&forced).contains("WARNING: closed loop at rest"), "{}", text(&forced));
+    let y = column(&dir.path().join("paper.csv"), "y");
+    let lost = y.iter().filter(|&&f| f <= 0.0).count();
+    let max = y.iter().fold(0.0_f64, |m, &f| m.max(f));
+    assert!(lost > 10 && max > 500.0, "contact lost {lost} steps, max {max} N");
+
+    let active = short_scenario(dir.path(), "fe-active-300kmh.toml");
+    let a = active.to_string_lossy();
+    let design = run(dir.path(), &["design", &a]);
+    let said = text(&design);
+    assert!(design.status.success(), "{said}");
+    let rest: Vec<&str> = said.lines().filter(|l| l.contains(" N/m  growth ")).collect();
+    assert!(rest.len() == 2 && rest.iter().all(|l| l.ends_with("stable")), "{said}");
+    let ok = run(
+        dir.path(),
+        &["run", &a, "--in-process", "--csv", "active.csv", "--no-record", "--quiet"],
+    );
+    assert!(ok.status.success(), "{}", text(&ok));
+    let y = column(&dir.path().join("active.csv"), "y");
+    assert!(y.iter().all(|&f| f > 0.0), "the accepted design keeps contact");
 }
 
 #[test]

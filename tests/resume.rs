@@ -346,7 +346,7 @@ fn a_finite_element_plant_checkpoints_and_resumes_distributed() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let s = repo().join("scenarios/fe-en50318-300kmh.toml");
+    let s = repo().join("scenarios/fe-active-300kmh.toml");
     let s = s.to_str().unwrap();
     for (out, mode) in [("fe.mcap", None), ("fe-i.mcap", Some("--in-process"))] {
         let mut args = vec![

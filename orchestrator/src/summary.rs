@@ -34,6 +34,11 @@ pub struct Summary {
     pub ignored_messages: [u64; 5],
     /// Sessions that claimed a role already held, refused by name.
     pub refused_participants: Vec<String>,
+    /// Largest |u − target| of the command over the window, N (what the actuator is asked for).
+    pub actuation_deviation_max: f64,
+    /// Percentage of the window's samples whose command lies outside the declared actuator's
+    /// force range, where it saturates (None: ideal actuator).
+    pub saturation_percent: Option<f64>,
 }
 
 /// Accumulates the statistics sample by sample (Welford's update: stable for long runs).
@@ -54,6 +59,9 @@ pub struct SummaryBuilder {
     bounds: Option<(f64, f64)>,
     outside: u64,
     first_outside: Option<f64>,
+    actuator_range: Option<(f64, f64)>,
+    deviation_max: f64,
+    saturated: u64,
 }
 
 impl SummaryBuilder {
@@ -88,6 +96,12 @@ impl SummaryBuilder {
             bounds: None,
             outside: 0,
             first_outside: None,
+            actuator_range: scenario
+                .actuator
+                .as_ref()
+                .map(|a| (a.force_min, a.force_max)),
+            deviation_max: 0.0,
+            saturated: 0,
         }
     }
 
@@ -118,6 +132,12 @@ impl SummaryBuilder {
         self.min = self.min.min(y);
         if y <= 0.0 {
             self.lost += 1;
+        }
+        self.deviation_max = self.deviation_max.max((sample.u - self.target).abs());
+        if let Some((lo, hi)) = self.actuator_range {
+            if !(lo..=hi).contains(&sample.u) {
+                self.saturated += 1;
+            }
         }
         if let Some(end) = self.periods_end {
             if sample.t < end - 1e-9 {
@@ -156,6 +176,10 @@ impl SummaryBuilder {
             first_outside_t: self.first_outside,
             ignored_messages: [0; 5],
             refused_participants: Vec::new(),
+            actuation_deviation_max: self.deviation_max,
+            saturation_percent: self
+                .actuator_range
+                .map(|_| 100.0 * self.saturated as f64 / self.n.max(1) as f64),
         }
     }
 }
@@ -182,6 +206,12 @@ impl Summary {
             self.min,
             self.contact_loss_percent
         );
+        if let Some(p) = self.saturation_percent {
+            s.push_str(&format!(
+                "  |u - Fs|  {:10.4} N   (largest command off the static uplift; outside the actuator's range {p:.2} % of the samples)\n",
+                self.actuation_deviation_max
+            ));
+        }
         if let Some(m) = self.mean_whole_periods {
             s.push_str(&format!(
                 "  Fm over {} whole span periods {:.6} N (error {:+.2e} N)\n",
