@@ -42,13 +42,19 @@ fn distributed_csv_equals_in_process_for_every_shipped_scenario() {
     for scenario in scenarios {
         let dir = tempfile::tempdir().unwrap();
         let s = scenario.to_str().unwrap();
+        // --uncertified: the FE scenarios with the paper's design are refused by the check at
+        // rest (tests/fe.rs); their runs must still be deterministic.
         let local = run(
             Path::new(BIN),
             dir.path(),
-            &["run", s, "--in-process", "--csv", "i.csv"],
+            &["run", s, "--in-process", "--csv", "i.csv", "--uncertified"],
         );
         assert!(local.status.success(), "{}", local.stderr);
-        let dist = run(Path::new(BIN), dir.path(), &["run", s, "--csv", "d.csv"]);
+        let dist = run(
+            Path::new(BIN),
+            dir.path(),
+            &["run", s, "--csv", "d.csv", "--uncertified"],
+        );
         assert!(dist.status.success(), "{s}: {}", dist.stderr);
         assert!(dist.stdout.contains("distributed"), "{}", dist.stdout);
         let (a, b) = (

@@ -185,3 +185,37 @@ fn validate_en50318_prints_the_eight_figures_at_300_kmh() {
     let bad = run(dir.path(), &["validate", "en50318", "--speed", "200"]);
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
 }
+
+/// Issue 12's comparison, measured by `orchestrator compare`: the catenary-aware design on the
+/// FE line at 300 km/h against the passive pantograph through the same actuator, and the same
+/// method on the paper's lumped plant. Bounds: what the design is accepted on (README table:
+/// σ 0.84× passive raw and 0.83× filtered 0–20 Hz on the FE line, 0.63× on the paper plant; the
+/// issue's 0.7× is not reached on the FE line, and the README says why).
+#[test]
+fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_plants() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenarios = ["fe-active-300kmh.toml", "paper-catenary-aware.toml"]
+        .map(|s| repo().join("scenarios").join(s).to_string_lossy().into_owned());
+    let out = run(
+        dir.path(),
+        &["compare", "--json", "rows.json", &scenarios[0], &scenarios[1]],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let rows: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("rows.json")).unwrap()).unwrap();
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    for (row, ratio) in rows.as_array().unwrap().iter().zip([0.9, 0.7]) {
+        let (c, p) = (&row["controlled"], &row["passive"]);
+        assert!(f(c, "std") < ratio * f(p, "std"), "{row}");
+        assert!(
+            f(row, "controlled_std_20hz") < ratio * f(row, "passive_std_20hz"),
+            "{row}"
+        );
+        assert_eq!(f(c, "contact_loss_percent"), 0.0, "{row}");
+        assert_eq!(f(c, "saturation_percent"), 0.0, "{row}");
+        // Within the declared range 0–300 N around the static uplift (120 N FE, 100 N paper).
+        assert!(f(c, "actuation_deviation_max") < 180.0, "{row}");
+        assert_eq!(f(p, "actuation_deviation_max"), 0.0, "{row}");
+        assert!((f(c, "mean") - f(c, "target")).abs() < 2.0, "{row}");
+    }
+}

@@ -8,7 +8,7 @@
 //! as the reduced contact-point model of [`WireModel`]: the static stiffness k (the polytope's
 //! vertices, as the paper's design), an equivalent wire mass m_w moving with the head, and a
 //! wave damping c_w (a tensioned wire loaded at a point radiates waves: its impedance is a
-//! damper). A wire-height disturbance r (the irregularity the moving contact sees) enters the
+//! damper). On the FE line c_w is the contact wire's 2·√(T·ρ) and m_w = 0 ([`WireModel::of`]). A wire-height disturbance r (the irregularity the moving contact sees) enters the
 //! contact force λ = k(x1 − r) + c_w·ẋ1 + m_w·ẍ1. The actuator is f_a' = (u − f_a)/τ; the
 //! integrator ẇ = y_d − λ.
 //!
@@ -45,8 +45,10 @@ use crate::scaling::diag;
 use crate::{Check, DesignError, LmiMargin, SolveInfo};
 
 /// Weight ρ of the actuator's force in the H∞ performance output z = [λ, ρ·u]: a newton of
-/// actuator force costs half a newton of contact-force deviation.
-pub const EFFORT_WEIGHT: f64 = 0.5;
+/// actuator force costs 0.35 N of contact-force deviation. A design choice, measured on the FE
+/// scenarios (README): 0.5 lets the head lose contact at 300 km/h, 0.2 asks the actuator for
+/// forces below its range at 250 km/h; 0.35 keeps both inside at 250, 275 and 300 km/h.
+pub const EFFORT_WEIGHT: f64 = 0.35;
 
 /// Margin of the strict LMIs in scaled coordinates (data of order one): each "≺ 0" is solved as
 /// "⪯ −ε·I", so the accepted design is strictly inside, not on the boundary.
@@ -70,6 +72,33 @@ impl WireModel {
             mass: 0.0,
             damping: 0.0,
             source: "massless spring (the lumped plant's catenary)".into(),
+        }
+    }
+
+    /// The wire model of a scenario: on the finite-element line, the contact wire's wave
+    /// impedance 2·√(T·ρ) as a damper at the contact point (a point force on a tensioned string
+    /// sends waves both ways: its driving-point impedance is exactly that, real and frequency-
+    /// independent); the lumped catenaries are springs. The value comes from the line's own
+    /// parameters in closed form, not from a fit to the runs.
+    pub fn of(scenario: &protocol::Scenario) -> Result<WireModel, DesignError> {
+        if scenario.catenary.model != protocol::scenario::CatenaryModel::FiniteElement {
+            return Ok(WireModel::spring());
+        }
+        let p = plant::fe::params(scenario).map_err(|message| DesignError::Scenario { message })?;
+        let (t, rho) = (p.contact_wire.tension, p.contact_wire.mass_per_length);
+        Ok(WireModel::wave_impedance(t, rho))
+    }
+
+    /// A string of tension `tension` (N) and line density `mass_per_length` (kg/m) loaded at a
+    /// point: no added mass, damping 2·√(T·ρ).
+    pub fn wave_impedance(tension: f64, mass_per_length: f64) -> WireModel {
+        let damping = 2.0 * (tension * mass_per_length).sqrt();
+        WireModel {
+            mass: 0.0,
+            damping,
+            source: format!(
+                "contact wire's wave impedance 2*sqrt(T*rho) = {damping:.1} N s/m (T = {tension} N, rho = {mass_per_length} kg/m)"
+            ),
         }
     }
 }

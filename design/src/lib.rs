@@ -144,9 +144,11 @@ pub fn design(scenario: &Scenario) -> Result<Design, DesignError> {
 }
 
 /// Designs for explicitly given stiffness bounds (e.g. derived from a stiffness map); the
-/// catenary-aware method on a massless-spring catenary.
+/// catenary-aware method with the scenario's contact-point wire model
+/// ([`catenary_aware::WireModel::of`]: the FE line's wave damping, or a massless spring).
 pub fn design_for(scenario: &Scenario, polytope: Polytope) -> Result<Design, DesignError> {
-    design_with_wire(scenario, polytope, &catenary_aware::WireModel::spring())
+    let wire = catenary_aware::WireModel::of(scenario)?;
+    design_with_wire(scenario, polytope, &wire)
 }
 
 /// Designs with the contact-point wire model `wire` (used by the catenary-aware method only).

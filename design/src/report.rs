@@ -33,6 +33,9 @@ pub struct ControllerReport {
     pub grid_real_part: Range,
     pub lmi_margins: Vec<LmiMargin>,
     pub solver: SolveInfo,
+    /// The catenary-aware method's design model and H∞ bound (absent: the paper's method).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<crate::catenary_aware::RobustInfo>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -95,6 +98,7 @@ impl DesignReport {
                 grid_real_part: c.grid_real_part.into(),
                 lmi_margins: c.lmi_margins.clone(),
                 solver: c.solver.clone(),
+                robust: c.robust.clone(),
             },
             observer: ObserverReport {
                 form: o.form.as_str(),
@@ -152,6 +156,19 @@ impl DesignReport {
             "controller (LMIs 10, alpha = {}, beta = {})",
             c.alpha, c.beta
         );
+        if let Some(r) = &c.robust {
+            let _ = writeln!(
+                s,
+                "  method         catenary-aware: state feedback on [x1, x1', x2, x2', f_a, w], min H-infinity bound from the wire height to [contact force, {} u] in the pole region (why: crate design, catenary_aware.rs)",
+                r.effort_weight
+            );
+            let _ = writeln!(
+                s,
+                "  design model   wire: mass {} kg, damping {:.1} N s/m ({}); actuator lag {} s",
+                r.wire.mass, r.wire.damping, r.wire.source, r.actuator_time_constant
+            );
+            let _ = writeln!(s, "  H-inf bound    {:.4} (wire height / (F/k_max) -> z / F)", r.hinf_bound);
+        }
         let _ = writeln!(
             s,
             "  solver         {} in {} iterations, {:.2} ms",
