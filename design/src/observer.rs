@@ -232,7 +232,14 @@ pub fn synthesize(
 /// order one): at γ = 10 the bare P ⪰ 0 let the solver return λmin(P_s) = −1.4e-9, which the
 /// check rightly refused; with the margin the solution is strictly inside. 1e-6 was too much:
 /// it cut the largest feasible γ of the paper scenario from above 200 to 158.8.
+///
+/// The solver meets P ⪰ ε·I only to its accuracy, which depends on the BLAS kernel: the paper
+/// scenario at γ = 10.1 came back with λmin(P_s) = −1.9e-6 under OpenBLAS's Zen and Haswell
+/// kernels (and > 0 under Sandybridge and Nehalem). A solution whose λmin(P_s) is not positive
+/// is solved again with the margin ×100 ([`P_MARGIN_RETRIES`] times): only such γ pay for the
+/// larger margin, and every accepted P still passes the a-posteriori checks.
 const P_MARGIN: f64 = 1e-8;
+const P_MARGIN_RETRIES: i32 = 2;
 
 /// Scaled problem data of (14).
 struct Scaled {
@@ -245,6 +252,7 @@ fn problem(
     d: &Scaled,
     gamma: f64,
     which: &[usize],
+    margin: f64,
 ) -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
     // Strictness as a rate margin γ + δ (homogeneous in (P, CᵀC), unlike an absolute ε·I).
     let delta = RATE_MARGIN * gamma.max(1.0);
@@ -256,7 +264,7 @@ fn problem(
     let n = x.dim();
     p.psd(
         "P > 0",
-        pe.plus_constant(&(-DMatrix::<f64>::identity(n, n) * P_MARGIN)),
+        pe.plus_constant(&(-DMatrix::<f64>::identity(n, n) * margin)),
     )?;
     for &i in which {
         let ctc = d.c[i].transpose() * &d.c[i];
@@ -284,18 +292,30 @@ fn solve_scaled(
         a: [&tm * &a[0] * &ti, &tm * &a[1] * &ti],
         c: [&c[0] * &ti, &c[1] * &ti],
     };
-    let (p, x) = problem(&d, gamma, &[0, 1]).map_err(|source| DesignError::Solve {
-        design: "observer",
-        lmi: "(14)".into(),
-        source,
-        hint: String::new(),
-    })?;
-    let source = match p.solve() {
-        Ok(sol) => return Ok((x.value(&sol.x), SolveInfo::from(&sol))),
-        Err(source) => source,
+    let mut retry = 0;
+    let source = loop {
+        let margin = P_MARGIN * 100f64.powi(retry);
+        let (p, x) = problem(&d, gamma, &[0, 1], margin).map_err(|source| DesignError::Solve {
+            design: "observer",
+            lmi: "(14)".into(),
+            source,
+            hint: String::new(),
+        })?;
+        match p.solve() {
+            Ok(sol) => {
+                let p_s = x.value(&sol.x);
+                // Strictly positive, or the last margin: the caller's checks judge it.
+                if sym_eig_range(&p_s).0 > 0.0 || retry == P_MARGIN_RETRIES {
+                    return Ok((p_s, SolveInfo::from(&sol)));
+                }
+                retry += 1;
+            }
+            // A larger margin cannot make an infeasible problem feasible.
+            Err(source) => break source,
+        }
     };
     let solves = |gamma: f64, which: &[usize]| {
-        problem(&d, gamma, which).is_ok_and(|(p, _)| p.solve().is_ok())
+        problem(&d, gamma, which, P_MARGIN).is_ok_and(|(p, _)| p.solve().is_ok())
     };
     let lmi = [0, 1]
         .iter()
