@@ -118,39 +118,75 @@ fn the_check_at_rest_refuses_the_paper_design_on_the_fe_line_and_the_run_confirm
     let dir = tempfile::tempdir().unwrap();
     let paper = short_scenario(dir.path(), "fe-en50318-300kmh.toml");
     let p = paper.to_string_lossy();
-    let refused = run(dir.path(), &["run", &p, "--record", "refused.mcap", "--quiet"]);
+    let refused = run(
+        dir.path(),
+        &["run", &p, "--record", "refused.mcap", "--quiet"],
+    );
     let said = text(&refused);
     assert_eq!(refused.status.code(), Some(2), "{said}");
     assert!(
-        said.contains("UNSTABLE on the finite-element line at rest") && said.contains("--uncertified"),
+        said.contains("UNSTABLE on the finite-element line at rest")
+            && said.contains("--uncertified"),
         "{said}"
     );
     assert!(!dir.path().join("refused.mcap").exists(), "nothing written");
     let forced = run(
         dir.path(),
-        &["run", &p, "--uncertified", "--in-process", "--csv", "paper.csv", "--no-record"],
+        &[
+            "run",
+            &p,
+            "--uncertified",
+            "--in-process",
+            "--csv",
+            "paper.csv",
+            "--no-record",
+        ],
     );
     assert!(forced.status.success(), "{}", text(&forced));
-    assert!(text(&forced).contains("WARNING: closed loop at rest"), "{}", text(&forced));
+    assert!(
+        text(&forced).contains("WARNING: closed loop at rest"),
+        "{}",
+        text(&forced)
+    );
     let y = column(&dir.path().join("paper.csv"), "y");
     let lost = y.iter().filter(|&&f| f <= 0.0).count();
     let max = y.iter().fold(0.0_f64, |m, &f| m.max(f));
-    assert!(lost > 10 && max > 500.0, "contact lost {lost} steps, max {max} N");
+    assert!(
+        lost > 10 && max > 500.0,
+        "contact lost {lost} steps, max {max} N"
+    );
 
     let active = short_scenario(dir.path(), "fe-active-300kmh.toml");
     let a = active.to_string_lossy();
     let design = run(dir.path(), &["design", &a]);
     let said = text(&design);
     assert!(design.status.success(), "{said}");
-    let rest: Vec<&str> = said.lines().filter(|l| l.contains(" N/m  growth ")).collect();
-    assert!(rest.len() == 2 && rest.iter().all(|l| l.ends_with("stable")), "{said}");
+    let rest: Vec<&str> = said
+        .lines()
+        .filter(|l| l.contains(" N/m  growth "))
+        .collect();
+    assert!(
+        rest.len() == 2 && rest.iter().all(|l| l.ends_with("stable")),
+        "{said}"
+    );
     let ok = run(
         dir.path(),
-        &["run", &a, "--in-process", "--csv", "active.csv", "--no-record", "--quiet"],
+        &[
+            "run",
+            &a,
+            "--in-process",
+            "--csv",
+            "active.csv",
+            "--no-record",
+            "--quiet",
+        ],
     );
     assert!(ok.status.success(), "{}", text(&ok));
     let y = column(&dir.path().join("active.csv"), "y");
-    assert!(y.iter().all(|&f| f > 0.0), "the accepted design keeps contact");
+    assert!(
+        y.iter().all(|&f| f > 0.0),
+        "the accepted design keeps contact"
+    );
 }
 
 #[test]
@@ -194,11 +230,22 @@ fn validate_en50318_prints_the_eight_figures_at_300_kmh() {
 #[test]
 fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_plants() {
     let dir = tempfile::tempdir().unwrap();
-    let scenarios = ["fe-active-300kmh.toml", "paper-catenary-aware.toml"]
-        .map(|s| repo().join("scenarios").join(s).to_string_lossy().into_owned());
+    let scenarios = ["fe-active-300kmh.toml", "paper-catenary-aware.toml"].map(|s| {
+        repo()
+            .join("scenarios")
+            .join(s)
+            .to_string_lossy()
+            .into_owned()
+    });
     let out = run(
         dir.path(),
-        &["compare", "--json", "rows.json", &scenarios[0], &scenarios[1]],
+        &[
+            "compare",
+            "--json",
+            "rows.json",
+            &scenarios[0],
+            &scenarios[1],
+        ],
     );
     assert!(out.status.success(), "{}", text(&out));
     let rows: serde_json::Value =

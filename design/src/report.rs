@@ -167,7 +167,11 @@ impl DesignReport {
                 "  design model   wire: mass {} kg, damping {:.1} N s/m ({}); actuator lag {} s",
                 r.wire.mass, r.wire.damping, r.wire.source, r.actuator_time_constant
             );
-            let _ = writeln!(s, "  H-inf bound    {:.4} (wire height / (F/k_max) -> z / F)", r.hinf_bound);
+            let _ = writeln!(
+                s,
+                "  H-inf bound    {:.4} (wire height / (F/k_max) -> z / F)",
+                r.hinf_bound
+            );
         }
         let _ = writeln!(
             s,

@@ -255,6 +255,9 @@ pub struct Problem {
     max_iterations: Option<u32>,
 }
 
+/// Clarabel's data of a problem: the constraint matrix A, the vector b, the cones.
+type ConicForm = (CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>);
+
 impl Problem {
     pub fn new() -> Problem {
         Problem::default()
@@ -395,7 +398,7 @@ impl Problem {
     }
 
     /// A·x + s = b, s ∈ Π PSD: b = svec(M0), column i of A = −svec(M_i).
-    fn conic_form(&self) -> Result<(CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>), LmiError> {
+    fn conic_form(&self) -> Result<ConicForm, LmiError> {
         let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
         let mut b = Vec::new();
         let mut cones = Vec::with_capacity(self.constraints.len());

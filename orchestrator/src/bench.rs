@@ -58,7 +58,7 @@ pub fn in_process(
         let start = Instant::now();
         let d = design::design(&prepared.scenario).map_err(|source| OrchestratorError::Design {
             scenario: prepared.path.clone(),
-            source,
+            source: Box::new(source),
         })?;
         designs.push(start.elapsed().as_secs_f64() * 1e3);
         std::hint::black_box(d);

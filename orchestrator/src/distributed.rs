@@ -331,6 +331,11 @@ const RETRY: Duration = Duration::from_millis(500);
 
 type Rows<'a> = &'a mut Option<CsvWriter>;
 
+/// What a driven run returns: its summary, the participants' hosts, and the seconds spent stepping.
+type Driven = (Summary, Vec<(Role, String)>, f64);
+
+// Ten parameters: the run's context is not one type yet (issue 14 folds the output sinks).
+#[allow(clippy::too_many_arguments)]
 fn drive(
     link: &mut Link,
     run: &str,
@@ -342,7 +347,7 @@ fn drive(
     writer: Rows<'_>,
     recorder: &mut Option<&mut Recorder>,
     progress: &mut impl FnMut(u64),
-) -> Result<(Summary, Vec<(Role, String)>, f64), RuntimeError> {
+) -> Result<Driven, RuntimeError> {
     let scenario = &prepared.scenario;
     let timeout = args.timeout();
     // Subscriptions first: outputs, readiness, liveliness.

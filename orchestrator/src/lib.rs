@@ -35,7 +35,8 @@ pub enum OrchestratorError {
     #[error("{}: {source}", scenario.display())]
     Design {
         scenario: PathBuf,
-        source: design::DesignError,
+        // Boxed: the design error carries whole check reports, and every Result pays its size.
+        source: Box<design::DesignError>,
     },
     #[error("run failed: {0}")]
     Step(#[from] StepError),
@@ -154,7 +155,7 @@ pub fn prepare(path: &Path) -> Result<Prepared, OrchestratorError> {
     let scenario = Scenario::load(path)?;
     let design = design::design(&scenario).map_err(|source| OrchestratorError::Design {
         scenario: path.to_path_buf(),
-        source,
+        source: Box::new(source),
     })?;
     Ok(Prepared::solved(path, scenario, design))
 }

@@ -459,7 +459,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
             let loaded = protocol::Scenario::load(&scenario)?;
             let solved = design::design(&loaded).map_err(|source| OrchestratorError::Design {
                 scenario: scenario.clone(),
-                source,
+                source: Box::new(source),
             })?;
             let report =
                 design::DesignReport::new(&scenario.display().to_string(), &loaded, &solved);

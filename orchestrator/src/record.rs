@@ -295,7 +295,7 @@ impl Recorder {
 
     /// Records the 3D view of a sample (every `scene_every` steps): scene and transforms.
     pub fn scene(&mut self, s: &crate::engine::Sample) -> Result<(), OrchestratorError> {
-        if s.step % self.scene_every != 0 {
+        if !s.step.is_multiple_of(self.scene_every) {
             return Ok(());
         }
         let c = &self.catenary;

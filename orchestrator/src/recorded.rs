@@ -196,7 +196,7 @@ pub fn prepare(
         (_, Err(source), _) => {
             return Err(OrchestratorError::Design {
                 scenario: recording.path.clone(),
-                source,
+                source: Box::new(source),
             })
         }
     };

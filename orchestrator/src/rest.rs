@@ -144,10 +144,13 @@ pub fn check(
     })?;
     let g = &params.geometry;
     let support = (g.evaluated_spans[0] as f64 - 1.0) * g.span_length;
-    let points = [("support", support), ("mid-span", support + 0.5 * g.span_length)]
-        .into_iter()
-        .map(|(place, position)| at_point(scenario, gains, place, position))
-        .collect::<Result<Vec<_>, _>>()?;
+    let points = [
+        ("support", support),
+        ("mid-span", support + 0.5 * g.span_length),
+    ]
+    .into_iter()
+    .map(|(place, position)| at_point(scenario, gains, place, position))
+    .collect::<Result<Vec<_>, _>>()?;
     Ok(Some(RestCheck { points }))
 }
 
@@ -180,7 +183,9 @@ fn at_point(
     let mut engine = Engine::new(&s, gains)?;
     let mut states = engine.states();
     let c = &gains.controller;
-    let kz: f64 = (0..4).map(|i| c.k[i] * s.observer.initial_estimate[i]).sum();
+    let kz: f64 = (0..4)
+        .map(|i| c.k[i] * s.observer.initial_estimate[i])
+        .sum();
     if c.k_actuator.is_none() && c.k[4] != 0.0 {
         // u_0 = −K·[ẑ_0; w_0] = F_s.
         states[2][1] = -(s.controller.target_force + kz) / c.k[4];
@@ -328,7 +333,9 @@ mod tests {
 
     #[test]
     fn the_log_slope_of_an_exponential_is_its_rate() {
-        let peaks: Vec<f64> = (0..20).map(|i| 3.0 * (-1.5 * i as f64 * 0.1).exp()).collect();
+        let peaks: Vec<f64> = (0..20)
+            .map(|i| 3.0 * (-1.5 * i as f64 * 0.1).exp())
+            .collect();
         assert!((log_slope(&peaks, 0.1) + 1.5).abs() < 1e-12);
         let grow: Vec<f64> = (0..20).map(|i| (0.7 * i as f64 * 0.1).exp()).collect();
         assert!((log_slope(&grow, 0.1) - 0.7).abs() < 1e-12);

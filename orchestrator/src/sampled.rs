@@ -253,7 +253,7 @@ pub fn certify_at(
     };
     design::sampled::certify(&maps).map_err(|source| OrchestratorError::Design {
         scenario: path.to_path_buf(),
-        source,
+        source: Box::new(source),
     })
 }
 

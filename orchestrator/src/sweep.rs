@@ -21,6 +21,9 @@ pub struct SweepRow {
 }
 
 /// Parses `a:b:step` (inclusive) or a comma list.
+/// One result slot per grid point, filled by the worker that ran it.
+type Slots = Arc<Mutex<Vec<Option<Result<SweepRow, OrchestratorError>>>>>;
+
 pub fn parse_grid(text: &str, what: &str) -> Result<Vec<f64>, String> {
     let bad = |m: &str| format!("--{what} `{text}`: {m}");
     if let Some((range, step)) = text
@@ -68,14 +71,13 @@ pub fn run(
             s.validate(&base.path)?;
             let design = design::design(&s).map_err(|source| OrchestratorError::Design {
                 scenario: base.path.clone(),
-                source,
+                source: Box::new(source),
             })?;
             cases.push(Prepared::solved(&base.path, s, design));
         }
     }
     let queue = Arc::new(Mutex::new((0..cases.len()).collect::<Vec<_>>()));
-    let results: Arc<Mutex<Vec<Option<Result<SweepRow, OrchestratorError>>>>> =
-        Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
+    let results: Slots = Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
     let stamp = unique_suffix();
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, cases.len().max(1)) {

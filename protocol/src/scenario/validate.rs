@@ -214,14 +214,15 @@ impl Scenario {
             check.finite("actuator.force_min", a.force_min, "N")?;
             check.finite("actuator.force_max", a.force_max, "N")?;
             let f = self.controller.target_force;
-            if !(a.force_min < f) {
+            // partial_cmp: a NaN target is refused too.
+            if a.force_min.partial_cmp(&f) != Some(std::cmp::Ordering::Less) {
                 return Err(check.range(
                     "actuator.force_min",
                     a.force_min,
                     &format!("below controller.target_force = {f} N (the static uplift must be inside the actuator's range)"),
                 ));
             }
-            if !(a.force_max > f) {
+            if a.force_max.partial_cmp(&f) != Some(std::cmp::Ordering::Greater) {
                 return Err(check.range(
                     "actuator.force_max",
                     a.force_max,

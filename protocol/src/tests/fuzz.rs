@@ -377,7 +377,7 @@ fn set(text: &str, table: &str, leaf: &str, element: Option<usize>, value: &str)
             let new = match element {
                 None => value.to_string(),
                 Some(i) => {
-                    let mut items = vec!["0.0"; 4];
+                    let mut items = ["0.0"; 4];
                     items[i] = value;
                     format!("[{}]", items.join(", "))
                 }

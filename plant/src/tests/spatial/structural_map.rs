@@ -70,7 +70,7 @@ fn form_is_c1_at_supports_bump_ends_and_the_seam() {
 fn stiffness_stays_positive_and_above_its_lowest_parameter() {
     let map = structural(TWO_SPANS);
     let (lo, hi) = map.bounds();
-    assert!(lo >= 1900.0 - 1e-9 && lo > 0.0, "{lo}");
+    assert!(lo >= 1900.0 - 1e-9, "{lo}");
     assert!(hi >= 5400.0, "{hi}");
 }
 
