@@ -535,7 +535,7 @@ fn drive(
         }
         let sample = Sample {
             step: k,
-            t: k as f64 * h,
+            t: protocol::signals::time_of_step(0.0, h, k),
             s: p.position,
             k: p.stiffness,
             y: p.force,
@@ -553,12 +553,12 @@ fn drive(
         };
         if let Some(r) = recorder.as_mut() {
             r.scene(&sample)
-                .map_err(|e| RuntimeError::Zenoh(e.to_string()))?;
+                .map_err(|e| RuntimeError::Output(e.to_string()))?;
         }
         summary.add(&sample);
         if let Some(w) = writer.as_mut() {
             w.write(&sample)
-                .map_err(|e| RuntimeError::Zenoh(e.to_string()))?;
+                .map_err(|e| RuntimeError::Output(e.to_string()))?;
         }
         if k % 1024 == 0 {
             progress(k);
@@ -607,7 +607,7 @@ fn record(
     match recorder.as_mut() {
         Some(r) => r
             .message(topic, step, bytes)
-            .map_err(|e| RuntimeError::Zenoh(e.to_string())),
+            .map_err(|e| RuntimeError::Output(e.to_string())),
         None => Ok(()),
     }
 }

@@ -72,7 +72,6 @@ pub struct Engine {
     observer: observer::Observer,
     controller: controller::Controller,
     steps: u64,
-    t0: f64,
     h: f64,
     /// A passive pantograph: u held at this constant force instead of the controller's.
     passive: Option<f64>,
@@ -115,7 +114,6 @@ impl Engine {
             observer,
             controller,
             steps: scenario.steps(),
-            t0: 0.0,
             h: scenario.simulation.step,
             passive: None,
             start: 0,
@@ -198,7 +196,7 @@ impl Engine {
         }
         let sample = Sample {
             step: k,
-            t: self.t0 + k as f64 * self.h,
+            t: protocol::signals::time_of_step(0.0, self.h, k),
             s: out.position,
             k: out.stiffness,
             y: out.force,

@@ -351,7 +351,7 @@ impl Recorder {
 /// The step messages of a sample, encoded exactly as the participants encode them.
 pub fn step_messages(s: &crate::engine::Sample, h: f64) -> [(&'static str, Vec<u8>); 3] {
     use protocol::wire::{encode, pb};
-    let t = s.step as f64 * h;
+    let t = protocol::signals::time_of_step(0.0, h, s.step);
     [
         (
             "/plant/out",

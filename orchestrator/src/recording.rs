@@ -176,7 +176,7 @@ impl Recording {
                 };
                 Ok(Sample {
                     step: k as u64,
-                    t: k as f64 * h,
+                    t: protocol::signals::time_of_step(0.0, h, k as u64),
                     s: p.position,
                     k: p.stiffness,
                     y: p.force,

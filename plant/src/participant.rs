@@ -199,7 +199,7 @@ impl Plant {
     /// Time of communication point k: t0 + k·h, never accumulated.
     #[inline]
     pub fn time_of(&self, step: u64) -> f64 {
-        self.t0 + step as f64 * self.h
+        protocol::signals::time_of_step(self.t0, self.h, step)
     }
 
     pub fn step(&self) -> u64 {
@@ -312,7 +312,7 @@ impl CoSimulation for Plant {
             let mut actuator = self.actuator;
             let u = actuator.step(self.actuation);
             fe.step(step, &self.motion, self.t0, u)?;
-            let t = self.t0 + (step + 1) as f64 * self.h;
+            let t = protocol::signals::time_of_step(self.t0, self.h, step + 1);
             let z = fe.state(self.motion.position(t), self.motion.speed(t));
             let beyond = self.divergence.check(fe.force(), &z);
             self.actuator = actuator;

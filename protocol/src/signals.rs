@@ -2,6 +2,14 @@
 
 use crate::scenario::MAX_SENSORS;
 
+/// Time of communication point k, t0 + k·h: from the integer step, never accumulated. Every
+/// participant, the engine and the recording use this one function, so their times agree to
+/// the bit.
+#[inline]
+pub fn time_of_step(t0: f64, h: f64, k: u64) -> f64 {
+    t0 + k as f64 * h
+}
+
 /// The sensor readings of one communication point, in the order of `sensors.measure`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Readings {

@@ -41,6 +41,9 @@ use zenoh::{Session, Wait};
 pub enum RuntimeError {
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// A run output (CSV, recording) that cannot be written: bad output, exit 2 as in-process.
+    #[error("{0}")]
+    Output(String),
     #[error("{}: invalid Zenoh configuration: {message}", path.display())]
     Config { path: PathBuf, message: String },
     #[error("timed out after {seconds} s waiting for {what}")]

@@ -1,0 +1,112 @@
+//! `orchestrator bench`: measure the raw Zenoh ring, the distributed run, the in-process engine and
+//! the design.
+
+use super::prelude::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Only the in-process engine and the design.
+    #[arg(long)]
+    pub in_process: bool,
+    /// Simulated seconds of each distributed repetition.
+    #[arg(long, default_value_t = 10.0)]
+    pub distributed_seconds: f64,
+    #[arg(long, default_value = "scenarios/paper.toml")]
+    pub scenario: PathBuf,
+    /// Also write the figures as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Repetitions of the timed engine runs and of the design.
+    #[arg(long, default_value_t = 21)]
+    pub repetitions: usize,
+}
+
+pub fn execute(args: Args) -> Result<(), OrchestratorError> {
+    let Args {
+        in_process,
+        distributed_seconds,
+        scenario,
+        json,
+        repetitions,
+    } = args;
+    let prepared = orchestrator::prepare(&scenario)?;
+    let name = orchestrator::scenario_name(&scenario);
+    let report = bench::in_process(&prepared, &name, repetitions, repetitions)?;
+    println!(
+        "bench {} ({} steps per run, medians of {} repetitions)",
+        report.scenario, report.steps_per_run, report.run_repetitions
+    );
+    println!(
+        "  in-process   {:>12.0} steps/s   (target >= 1,000,000: {:.2}x)",
+        report.in_process_steps_per_s,
+        report.in_process_steps_per_s / 1e6
+    );
+    println!(
+        "  design       {:>12.3} ms        (target <= 5 ms: {:.2}x)",
+        report.design_ms,
+        5.0 / report.design_ms
+    );
+    if in_process {
+        write_json(json.as_deref(), &report)?;
+        return Ok(());
+    }
+    // Distributed figures: the ring and the run alternate so both see the same machine.
+    let mut long = prepared.scenario.clone();
+    long.simulation.duration = distributed_seconds.max(long.simulation.step);
+    long.simulation.evaluate_from = 0.0;
+    let long = orchestrator::Prepared {
+        path: prepared.path.clone(),
+        scenario: long,
+        gains: prepared.gains,
+        design_json: prepared.design_json.clone(),
+        design: None,
+    };
+    let exe = std::env::current_exe().map_err(|source| OrchestratorError::Input {
+        path: PathBuf::from("/proc/self/exe"),
+        source,
+    })?;
+    let reps = repetitions.clamp(1, 5);
+    let (mut rings, mut runs, mut recorded) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..reps {
+        rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0)?);
+        runs.push(bench::distributed(&long, 60.0, false)?);
+        recorded.push(bench::distributed(&long, 60.0, true)?);
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (ring, dist, rec) = (median(rings), median(runs), median(recorded));
+    let full = bench::FullBenchReport {
+        scenario: name,
+        raw_ring_steps_per_s: ring,
+        distributed_steps_per_s: dist,
+        in_process_steps_per_s: report.in_process_steps_per_s,
+        ratio: dist / ring,
+        distributed_recorded_steps_per_s: rec,
+        recording_overhead: 1.0 - rec / dist,
+        design_ms: report.design_ms,
+        distributed_steps: long.scenario.steps(),
+        repetitions: reps,
+        zenoh_runtime: std::env::var("ZENOH_RUNTIME").unwrap_or_default(),
+    };
+    println!(
+        "  raw ring     {:>12.0} steps/s   (3 processes forwarding {} bytes, medians of {reps})",
+        full.raw_ring_steps_per_s,
+        runtime::ring::RING_PAYLOAD
+    );
+    println!(
+        "  distributed  {:>12.0} steps/s   ({} steps)",
+        full.distributed_steps_per_s, full.distributed_steps
+    );
+    println!(
+        "  ratio        {:>12.3}           (distributed / raw ring; target >= 0.8)",
+        full.ratio
+    );
+    println!(
+        "  recorded     {:>12.0} steps/s   (overhead {:.3}; target <= 0.05)",
+        full.distributed_recorded_steps_per_s, full.recording_overhead
+    );
+    write_json(json.as_deref(), &full)?;
+    Ok(())
+}

@@ -1,0 +1,23 @@
+//! `orchestrator compare`: what the controller buys on each plant fidelity: every scenario
+//! in-process with its controller and with a passive pantograph (u = target_force), as a Markdown
+//! table.
+
+use super::prelude::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(required = true)]
+    pub scenarios: Vec<PathBuf>,
+    /// Also write the rows as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+pub fn execute(args: Args) -> Result<(), OrchestratorError> {
+    let Args { scenarios, json } = args;
+    let paths: Vec<&Path> = scenarios.iter().map(PathBuf::as_path).collect();
+    let rows = orchestrator::compare::compare(&paths)?;
+    print!("{}", orchestrator::compare::table(&rows));
+    write_json(json.as_deref(), &rows)?;
+    Ok(())
+}

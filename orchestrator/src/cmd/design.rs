@@ -1,0 +1,38 @@
+//! `orchestrator design`: solve the controller and observer LMIs and print the design report.
+
+use super::prelude::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub scenario: PathBuf,
+    /// Also write the report as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+pub fn execute(args: Args) -> Result<(), OrchestratorError> {
+    let Args { scenario, json } = args;
+    let loaded = protocol::Scenario::load(&scenario)?;
+    let solved = design::design(&loaded).map_err(|source| OrchestratorError::Design {
+        scenario: scenario.clone(),
+        source: Box::new(source),
+    })?;
+    let report = design::DesignReport::new(&scenario.display().to_string(), &loaded, &solved);
+    print!("{}", report.to_text());
+    let prepared = orchestrator::Prepared::solved(&scenario, loaded, solved);
+    let certificate = orchestrator::sampled::certificate(
+        &prepared.path,
+        &prepared.scenario,
+        &prepared.gains,
+        prepared.design.as_ref(),
+    )?;
+    print!("{}", certificate.to_text());
+    let at_rest = orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
+    if let Some(check) = &at_rest {
+        print!("{}", check.to_text());
+    }
+    if let Some(path) = json {
+        write_file(&path, &report.to_json())?;
+    }
+    Ok(())
+}

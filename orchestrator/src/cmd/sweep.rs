@@ -1,0 +1,49 @@
+//! `orchestrator sweep`: run a grid of train speeds × observer gammas concurrently against
+//! participant services (`plant serve`, `observer serve`, `controller serve`) and print a table.
+
+use super::prelude::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub scenario: PathBuf,
+    /// Train speeds, km/h: `100:350:50` or `120,250`.
+    #[arg(long, default_value = "100:350:50")]
+    pub speeds: String,
+    /// Observer decay rates: `20` or `10,20,40`.
+    #[arg(long)]
+    pub gammas: Option<String>,
+    /// Runs at a time.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Also write the rows as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub zenoh: runtime::ZenohArgs,
+}
+
+pub fn execute(args: Args) -> Result<(), OrchestratorError> {
+    let Args {
+        scenario,
+        speeds,
+        gammas,
+        jobs,
+        json,
+        zenoh,
+    } = args;
+    let prepared = orchestrator::prepare(&scenario)?;
+    let grid_error = |message: String| OrchestratorError::Csv {
+        path: scenario.clone(),
+        line: 0,
+        message,
+    };
+    let speeds = sweep::parse_grid(&speeds, "speeds").map_err(grid_error)?;
+    let gammas = match gammas {
+        Some(g) => sweep::parse_grid(&g, "gammas").map_err(grid_error)?,
+        None => vec![prepared.scenario.observer.gamma],
+    };
+    let rows = sweep::run(&prepared, &speeds, &gammas, jobs, &zenoh)?;
+    print!("{}", sweep::table(&rows));
+    write_json(json.as_deref(), &rows)?;
+    Ok(())
+}
