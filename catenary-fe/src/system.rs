@@ -290,12 +290,11 @@ impl FeSystem {
                     *f = 0.0;
                 }
             }
-            self.solver.solve(&mut self.ustar);
             self.z.iter_mut().for_each(|v| *v = 0.0);
             for i in 0..4 {
                 self.z[dofs[i]] += nsh[i];
             }
-            self.solver.solve(&mut self.z);
+            self.solver.solve_pair(&mut self.ustar, &mut self.z);
             let g: f64 = (0..4).map(|i| nsh[i] * self.z[dofs[i]]).sum();
             let wstar = w0 + (0..4).map(|i| nsh[i] * self.ustar[dofs[i]]).sum::<f64>();
             let p0 = ystar[0] - wstar;
