@@ -291,3 +291,30 @@ fn sweep_against_services_gives_the_rows_of_single_runs() {
     }
     drop(services);
 }
+
+/// A run table on a device that cannot take it (/dev/full: opening works, every write fails
+/// with ENOSPC) is bad output, exit 2, in both modes, with the file named. The device is
+/// written directly, never replaced by a renamed temporary file (which, as root, would turn
+/// /dev/full into a regular file).
+#[test]
+fn an_unwritable_run_table_is_exit_2_distributed_and_in_process() {
+    use std::os::unix::fs::FileTypeExt;
+    let is_device = || fs::metadata("/dev/full").is_ok_and(|m| m.file_type().is_char_device());
+    if !is_device() {
+        eprintln!("SKIPPED: no /dev/full character device on this machine");
+        return;
+    }
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo().join("scenarios/paper-200kmh.toml");
+    let s = scenario.to_str().unwrap();
+    for mode in [None, Some("--in-process")] {
+        let mut args = vec!["run", s, "--csv", "/dev/full", "--no-record", "--quiet"];
+        args.extend(mode);
+        let o = run(Path::new(BIN), dir.path(), &args);
+        assert!(is_device(), "{mode:?}: /dev/full was replaced");
+        assert_eq!(o.status.code(), Some(2), "{mode:?}: {}", o.stderr);
+        assert!(o.stderr.contains("/dev/full"), "{mode:?}: {}", o.stderr);
+    }
+    assert!(!Path::new("/dev/.full.partial").exists());
+}

@@ -3,7 +3,8 @@
 //! Floats are written with Rust's shortest round-trip formatting, so parsing a value gives back
 //! the exact f64 and two runs with identical numbers give byte-identical files. The file is
 //! written under a temporary name and renamed when the run completes: a failed run leaves
-//! nothing half-written.
+//! nothing half-written. A path that exists and is not a regular file (`/dev/stdout`, a FIFO)
+//! is written directly: renaming onto it would replace the device node or the pipe.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -14,10 +15,10 @@ use crate::OrchestratorError;
 
 pub const HEADER: &str = "t,s,k,y,u,z1,z2,z3,z4,zhat1,zhat2,zhat3,zhat4,w";
 
-/// Writes samples to `path` via a temporary file in the same directory.
+/// Writes samples to `path` via a temporary file in the same directory (None: directly).
 pub struct CsvWriter {
     path: PathBuf,
-    temp: PathBuf,
+    temp: Option<PathBuf>,
     out: Option<BufWriter<File>>,
 }
 
@@ -34,8 +35,9 @@ impl CsvWriter {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "run.csv".into());
-        let temp = path.with_file_name(format!(".{name}.partial"));
-        let file = File::create(&temp).map_err(|e| io_error(path, e))?;
+        let special = std::fs::metadata(path).is_ok_and(|m| !m.is_file());
+        let temp = (!special).then(|| path.with_file_name(format!(".{name}.partial")));
+        let file = File::create(temp.as_deref().unwrap_or(path)).map_err(|e| io_error(path, e))?;
         let mut out = BufWriter::new(file);
         writeln!(out, "{HEADER}").map_err(|e| io_error(path, e))?;
         Ok(CsvWriter {
@@ -65,8 +67,10 @@ impl CsvWriter {
             let file = out
                 .into_inner()
                 .map_err(|e| io_error(&self.path, e.into_error()))?;
-            file.sync_all().map_err(|e| io_error(&self.path, e))?;
-            std::fs::rename(&self.temp, &self.path).map_err(|e| io_error(&self.path, e))?;
+            if let Some(temp) = &self.temp {
+                file.sync_all().map_err(|e| io_error(&self.path, e))?;
+                std::fs::rename(temp, &self.path).map_err(|e| io_error(&self.path, e))?;
+            }
         }
         Ok(())
     }
@@ -75,8 +79,8 @@ impl CsvWriter {
 impl Drop for CsvWriter {
     fn drop(&mut self) {
         // Not finished: the run failed; remove the partial file.
-        if self.out.take().is_some() {
-            let _ = std::fs::remove_file(&self.temp);
+        if let (Some(_), Some(temp)) = (self.out.take(), &self.temp) {
+            let _ = std::fs::remove_file(temp);
         }
     }
 }
