@@ -30,21 +30,13 @@ pub struct Args {
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
-    let Args {
-        dir,
-        roles,
-        hosts,
-        installed_at,
-        days,
-        force,
-    } = args;
     let options = orchestrator::certs::Options {
-        dir,
-        roles,
-        hosts,
-        installed_at,
-        days,
-        force,
+        dir: args.dir,
+        roles: args.roles,
+        hosts: args.hosts,
+        installed_at: args.installed_at,
+        days: args.days,
+        force: args.force,
     };
     for path in orchestrator::certs::generate(&options)? {
         println!("{}", path.display());
