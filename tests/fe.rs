@@ -2,15 +2,15 @@
 //! same run table byte for byte, the check at rest refuses the design it calls unstable and the
 //! run confirms it, and `orchestrator validate en50318` prints the EN 50318 table.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const PLANT: &str = env!("CARGO_BIN_EXE_plant");
+use common::repo;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+const PLANT: &str = env!("CARGO_BIN_EXE_plant");
 
 /// The orchestrator next to the plant binary (build all four binaries first).
 fn orchestrator() -> PathBuf {
@@ -43,29 +43,11 @@ fn text(o: &Output) -> String {
     )
 }
 
-/// A shipped 300 km/h FE scenario cut to 1 s (83 m from the first interior support), its
-/// catenary file by absolute path.
-fn short_scenario(dir: &Path, shipped: &str) -> PathBuf {
-    let text = fs::read_to_string(repo().join("scenarios").join(shipped)).unwrap();
-    let catenary = repo().join("scenarios/en50318/catenary.toml");
-    let text = text
-        .replace(
-            "fe = \"en50318/catenary.toml\"",
-            &format!("fe = {:?}", catenary.to_string_lossy()),
-        )
-        .replace("duration = 3.6", "duration = 1.0")
-        .replace("evaluate_from = 2.16", "evaluate_from = 0.5");
-    assert!(text.contains("duration = 1.0") && text.contains("evaluate_from = 0.5"));
-    let path = dir.join(shipped);
-    fs::write(&path, text).unwrap();
-    path
-}
-
 /// The FE scenario with the catenary-aware design, actuator, sensors and their noise.
 #[test]
 fn a_short_fe_run_is_the_same_distributed_and_in_process() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = short_scenario(dir.path(), "fe-active-300kmh.toml");
+    let scenario = common::short_fe_scenario(dir.path(), "fe-active-300kmh.toml");
     let s = scenario.to_string_lossy();
     let distributed = run(
         dir.path(),
@@ -116,7 +98,7 @@ fn column(csv: &Path, name: &str) -> Vec<f64> {
 #[test]
 fn the_check_at_rest_refuses_the_paper_design_on_the_fe_line_and_the_run_confirms_it() {
     let dir = tempfile::tempdir().unwrap();
-    let paper = short_scenario(dir.path(), "fe-en50318-300kmh.toml");
+    let paper = common::short_fe_scenario(dir.path(), "fe-en50318-300kmh.toml");
     let p = paper.to_string_lossy();
     let refused = run(
         dir.path(),
@@ -156,7 +138,7 @@ fn the_check_at_rest_refuses_the_paper_design_on_the_fe_line_and_the_run_confirm
         "contact lost {lost} steps, max {max} N"
     );
 
-    let active = short_scenario(dir.path(), "fe-active-300kmh.toml");
+    let active = common::short_fe_scenario(dir.path(), "fe-active-300kmh.toml");
     let a = active.to_string_lossy();
     let design = run(dir.path(), &["design", &a]);
     let said = text(&design);

@@ -145,7 +145,11 @@ fn start_across(
 
 /// The namespaces of a test, or None (after printing SKIPPED) without CAP_NET_ADMIN.
 fn hosts_or_skip(tag: &str) -> Option<Hosts> {
-    match make_hosts(tag, &HOSTS) {
+    named_hosts_or_skip(tag, &HOSTS)
+}
+
+fn named_hosts_or_skip(tag: &str, hosts: &[&str]) -> Option<Hosts> {
+    match make_hosts(tag, hosts) {
         Ok(h) => Some(h),
         Err(e) => {
             println!("SKIPPED: needs CAP_NET_ADMIN to create network namespaces ({e})");
@@ -343,4 +347,90 @@ fn a_link_cut_longer_than_the_step_timeout_ends_the_run_cleanly_with_the_recordi
     for topic in ["/observer/out", "/controller/out"] {
         assert_eq!(counts[topic], steps, "{topic}: {counts:?}");
     }
+}
+
+/// Hosts of a run through a router: the router at 10.231.0.1, then the orchestrator and the
+/// participants, none of which can be dialled by the others (clients do not listen).
+const ROUTED_HOSTS: [&str; 5] = ["router", "orch", "plant", "obs", "ctrl"];
+
+#[test]
+fn paper_scenario_with_every_process_a_client_of_one_zenoh_router() {
+    let tag = format!("{}r", std::process::id() % 100_000);
+    let Some(_hosts) = named_hosts_or_skip(&tag, &ROUTED_HOSTS) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo().join("scenarios/paper.toml");
+    let s = scenario.to_str().unwrap();
+    let router_endpoint = "tcp/10.231.0.1:7447";
+    let ns = |host: &str| format!("pac{tag}{host}");
+    let client = [
+        "--mode",
+        "client",
+        "--connect",
+        router_endpoint,
+        "--timeout",
+        "60",
+    ];
+    let (orch_ns, router_ns) = (ns("orch"), ns("router"));
+    let mut args = vec![
+        "netns", "exec", &orch_ns, BIN, "run", s, "--remote", "--run", "routed",
+    ];
+    args.extend(client);
+    args.extend(["--csv", "net.csv", "--quiet"]);
+    let orchestrator = start(Path::new("ip"), dir.path(), "orchestrator", &args);
+    let participants: Vec<_> = [
+        ("plant", "plant"),
+        ("observer", "obs"),
+        ("controller", "ctrl"),
+    ]
+    .iter()
+    .map(|(role, host)| {
+        let program = sibling(BIN, role);
+        let host_ns = ns(host);
+        let mut args = vec!["netns", "exec", &host_ns, program.to_str().unwrap()];
+        args.extend(["--run", "routed"]);
+        args.extend(client);
+        start(Path::new("ip"), dir.path(), role, &args)
+    })
+    .collect();
+    // The router comes up last: clients keep dialling it for their --timeout, so the order in
+    // which a site starts its processes does not matter.
+    let router = start(
+        Path::new("ip"),
+        dir.path(),
+        "router",
+        &[
+            "netns",
+            "exec",
+            &router_ns,
+            BIN,
+            "router",
+            "--listen",
+            router_endpoint,
+        ],
+    );
+    let out = orchestrator.finish();
+    assert!(out.status.success(), "{}\n{}", out.stdout, out.stderr);
+    for p in participants {
+        let o = p.finish();
+        assert!(o.status.success(), "participant: {}", o.stderr);
+    }
+    // Every message went through the router: stopping it ends it cleanly.
+    let pid = router.child.id() as i32;
+    // SAFETY: kill(2) on our own child, still running (its Guard waits for it below).
+    unsafe {
+        libc::kill(pid, libc::SIGTERM);
+    }
+    let stopped = router.finish();
+    assert!(stopped.status.success(), "router: {}", stopped.stderr);
+    assert!(
+        stopped.stdout.contains("listening on tcp/10.231.0.1:7447"),
+        "{}",
+        stopped.stdout
+    );
+    assert!(
+        fs::read(dir.path().join("net.csv")).unwrap() == in_process_csv(dir.path(), s, "local.csv"),
+        "the run through the router differs from the in-process run"
+    );
 }

@@ -321,3 +321,82 @@ fn a_killed_distributed_orchestrator_leaves_a_readable_file_and_no_participants(
         );
     }
 }
+
+/// pymcap-cli's `doctor` (an independent implementation of the MCAP specification's checks)
+/// finds nothing to report, error or warning, on a paper, a spatial and an FE recording.
+#[test]
+fn pymcap_doctor_finds_no_error_and_no_warning_in_three_kinds_of_recording() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let fe = common::short_fe_scenario(dir.path(), "fe-active-300kmh.toml");
+    let recordings = [
+        (repo().join("scenarios/paper.toml"), "paper.mcap"),
+        (repo().join("scenarios/spatial-300kmh.toml"), "spatial.mcap"),
+        (fe, "fe.mcap"),
+    ];
+    let doctor = python().with_file_name("pymcap-cli");
+    for (scenario, out) in &recordings {
+        let s = scenario.to_str().unwrap();
+        let o = run(
+            Path::new(BIN),
+            dir.path(),
+            &[
+                "run",
+                s,
+                "--in-process",
+                "--uncertified",
+                "--record",
+                out,
+                "--quiet",
+            ],
+        );
+        assert!(o.status.success(), "{s}: {}", o.stderr);
+        let report = std::process::Command::new(&doctor)
+            .args(["doctor", "--format", "jsonl", out])
+            .current_dir(dir.path())
+            .env("HOME", dir.path())
+            .output()
+            .unwrap_or_else(|e| panic!("{}: {e} (run scripts/install-deps)", doctor.display()));
+        let text = String::from_utf8_lossy(&report.stdout).into_owned();
+        let findings: Vec<serde_json::Value> = text
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+            .collect();
+        let summary = findings
+            .iter()
+            .find(|f| f["type"] == "summary")
+            .unwrap_or_else(|| panic!("{out}: no summary from doctor: {text}"));
+        assert!(summary["complete"] == true, "{out}: {summary}");
+        assert!(
+            summary["messages"].as_u64().unwrap_or(0) > 1000,
+            "{out}: {summary}"
+        );
+        // Errors, warnings, and the one informational finding the issue named: a chunk without
+        // messages. (SMALL_CHUNKS stays: 32 KiB chunks bound what a killed writer loses.)
+        let bad: Vec<&serde_json::Value> = findings
+            .iter()
+            .filter(|f| f["type"] == "finding")
+            .filter(|f| {
+                matches!(f["severity"].as_str(), Some("error" | "warning"))
+                    || f["code"] == "EMPTY_CHUNK"
+            })
+            .collect();
+        assert!(
+            bad.is_empty() && summary["errors"] == 0 && summary["warnings"] == 0,
+            "{out}: doctor reports:\n{text}\n{}",
+            String::from_utf8_lossy(&report.stderr)
+        );
+        assert!(
+            report.status.success(),
+            "{out}: doctor exit {:?}",
+            report.status
+        );
+        // Published at its simulated time, like its log time: never after it (MCAP spec).
+        let bytes = fs::read(dir.path().join(out)).unwrap();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            assert_eq!(m.publish_time, m.log_time, "{out}: {}", m.channel.topic);
+        }
+    }
+}

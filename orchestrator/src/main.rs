@@ -55,6 +55,10 @@ enum Command {
     /// dictionary and one Zenoh configuration per role (DIR/<role>.json5: TLS only, mutual TLS,
     /// user/password, access control) for distributed runs; see docs/SECURITY.md.
     Certs(cmd::certs::Args),
+    /// A Zenoh router: for processes on networks that cannot reach each other directly, run
+    /// it where all can reach it and start the orchestrator and the participants with
+    /// `--mode client --connect <its endpoint>`.
+    Router(cmd::router::Args),
     /// One node of the raw ring (started by `bench`).
     #[command(hide = true)]
     RingNode(cmd::ring_node::Args),
@@ -88,6 +92,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
         Command::Sweep(args) => cmd::sweep::execute(args),
         Command::Schema(args) => cmd::schema::execute(args),
         Command::Certs(args) => cmd::certs::execute(args),
+        Command::Router(args) => cmd::router::execute(args),
         Command::RingNode(args) => cmd::ring_node::execute(args),
     }
 }

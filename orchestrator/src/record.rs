@@ -1,8 +1,8 @@
 //! MCAP recordings: every message of a run, verbatim (its protobuf bytes), one channel per
-//! topic, the schema as a protobuf FileDescriptorSet. `log_time` is simulation time in ns
-//! (k·h from the integer step), `publish_time` wall-clock ns. Chunked and zstd-compressed; the
-//! scenario, the design report, the build and the participants' hosts are metadata records, the
-//! scenario file an attachment.
+//! topic, the schema as a protobuf FileDescriptorSet. `log_time` and `publish_time` are both
+//! simulation time in ns (k·h from the integer step); the wall-clock start is the `run`
+//! metadata. Chunked and zstd-compressed; the scenario, the design report, the build, the run's
+//! start and the participants' hosts are metadata records, the scenario file an attachment.
 //!
 //! Crash safety: chunks are small (32 KiB of messages), so a killed writer loses at most the
 //! open chunk; a finished file has its summary and indexes.
@@ -152,23 +152,6 @@ impl Recorder {
             ))
             .create(file)
             .map_err(e)?;
-        let mut channels = HashMap::new();
-        for (topic, message) in TOPICS {
-            let schema = writer
-                .add_schema(message, "protobuf", DESCRIPTOR_SET)
-                .map_err(e)?;
-            let channel = writer
-                .add_channel(schema, topic, "protobuf", &BTreeMap::new())
-                .map_err(e)?;
-            channels.insert(topic, channel);
-        }
-        for (topic, name, encoding, data, message_encoding) in crate::scene::channels() {
-            let schema = writer.add_schema(&name, &encoding, &data).map_err(e)?;
-            let channel = writer
-                .add_channel(schema, topic, message_encoding, &BTreeMap::new())
-                .map_err(e)?;
-            channels.insert(topic, channel);
-        }
         let meta = |name: &str, pairs: &[(&str, String)]| mcap::records::Metadata {
             name: name.to_string(),
             metadata: pairs
@@ -200,11 +183,21 @@ impl Recorder {
                 ],
             ))
             .map_err(e)?;
+        let started = now_ns();
+        writer
+            .write_metadata(&meta(
+                "run",
+                &[
+                    ("wall_clock_start_ns", started.to_string()),
+                    ("wall_clock_start_utc", utc_stamp(started / 1_000_000_000)),
+                ],
+            ))
+            .map_err(e)?;
         if let Ok(data) = std::fs::read(info.scenario_file) {
             writer
                 .attach(&mcap::Attachment {
                     log_time: 0,
-                    create_time: now_ns(),
+                    create_time: started,
                     name: info
                         .scenario_file
                         .file_name()
@@ -242,10 +235,15 @@ impl Recorder {
                 data: FOXGLOVE_LAYOUT.as_bytes().into(),
             })
             .map_err(e)?;
+        // Schemas and channels after the metadata and attachments: the writer puts them in the
+        // open chunk, and a metadata record closes it, which would leave a chunk without
+        // messages. They are added after the first message too (the URDF): once a chunk holds
+        // more than CHUNK_BYTES the writer closes it before the next message, and the ten
+        // schemas alone are more than that.
         let h = info.scenario.simulation.step;
         let mut recorder = Recorder {
             writer,
-            channels,
+            channels: HashMap::new(),
             sequence: 0,
             step_ns: (h * 1e9).round() as u64,
             path: path.to_path_buf(),
@@ -259,11 +257,44 @@ impl Recorder {
             scene_every: crate::scene::scene_every(h),
             target_force: info.scenario.controller.target_force,
         };
+        let derived = crate::scene::channels();
+        let (urdf_channel, others): (Vec<_>, Vec<_>) = derived
+            .into_iter()
+            .partition(|(topic, ..)| *topic == crate::scene::URDF_TOPIC);
+        for (topic, name, encoding, data, message_encoding) in urdf_channel {
+            recorder.add_channel(topic, &name, &encoding, &data, message_encoding)?;
+        }
         let urdf = crate::scene::ros2_string(&crate::scene::urdf());
         recorder.message(crate::scene::URDF_TOPIC, 0, &urdf)?;
+        for (topic, message) in TOPICS {
+            recorder.add_channel(topic, message, "protobuf", DESCRIPTOR_SET, "protobuf")?;
+        }
+        for (topic, name, encoding, data, message_encoding) in others {
+            recorder.add_channel(topic, &name, &encoding, &data, message_encoding)?;
+        }
         Ok(recorder)
     }
 
+    fn add_channel(
+        &mut self,
+        topic: &'static str,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: &[u8],
+        message_encoding: &str,
+    ) -> Result<(), OrchestratorError> {
+        let e = |err| mcap_error(&self.path, err);
+        let schema = self
+            .writer
+            .add_schema(schema_name, schema_encoding, schema)
+            .map_err(e)?;
+        let channel = self
+            .writer
+            .add_channel(schema, topic, message_encoding, &BTreeMap::new())
+            .map_err(e)?;
+        self.channels.insert(topic, channel);
+        Ok(())
+    }
     pub fn path(&self) -> &Path {
         &self.path
     }
@@ -282,11 +313,15 @@ impl Recorder {
             ));
         };
         self.sequence += 1;
+        let log_time = step * self.step_ns;
         let header = mcap::records::MessageHeader {
             channel_id,
             sequence: self.sequence,
-            log_time: step * self.step_ns,
-            publish_time: now_ns(),
+            log_time,
+            // The run publishes each message at its simulated time: publish_time = log_time
+            // (the wall-clock start is the "run" metadata). Deterministic, and never after
+            // log_time, which the MCAP tools check.
+            publish_time: log_time,
         };
         self.writer
             .write_to_known_channel(&header, bytes)

@@ -14,9 +14,15 @@ pub struct ZenohArgs {
     /// Run id: all keys are scoped under pac/<run>/.
     #[arg(long, default_value = "default")]
     pub run: String,
-    /// Endpoint to connect to (repeatable), e.g. tcp/orchestrator-host:7447.
+    /// Endpoint to connect to (repeatable), e.g. tcp/orchestrator-host:7447; in client mode,
+    /// the Zenoh router(s).
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
+    /// `peer`: sessions meet each other directly (gossip, or --connect/--listen). `client`:
+    /// this session talks only to the Zenoh router it --connects to (`orchestrator router`),
+    /// for sites whose processes cannot reach each other directly.
+    #[arg(long, value_enum, default_value_t = SessionMode::Peer)]
+    pub mode: SessionMode,
     /// Endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
@@ -52,6 +58,7 @@ impl Default for ZenohArgs {
         ZenohArgs {
             run: "default".into(),
             connect: Vec::new(),
+            mode: SessionMode::Peer,
             listen: Vec::new(),
             zenoh_config: None,
             timeout: 30.0,
@@ -64,10 +71,20 @@ impl Default for ZenohArgs {
     }
 }
 
+/// How a session joins the others.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SessionMode {
+    Peer,
+    Client,
+}
+
 impl ZenohArgs {
     /// The Zenoh configuration: peer mode, the low-latency transport unless `--queued-transport`,
     /// explicit endpoints; multicast scouting only when no endpoint is given.
     pub fn config(&self) -> Result<Config, RuntimeError> {
+        if self.mode == SessionMode::Client {
+            return self.client_config();
+        }
         let mut config = match &self.zenoh_config {
             Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
                 path: path.clone(),
@@ -112,6 +129,47 @@ impl ZenohArgs {
         Ok(config)
     }
 
+    /// Client mode: the session dials the router(s) of `--connect` and nothing else; it does
+    /// not listen (a client is reached only through its router) and does not scout.
+    fn client_config(&self) -> Result<Config, RuntimeError> {
+        if self.connect.is_empty() {
+            return Err(RuntimeError::Zenoh(
+                "--mode client needs --connect ENDPOINT (the Zenoh router, e.g. one started by \
+                 `orchestrator router`)"
+                    .into(),
+            ));
+        }
+        if !self.listen.is_empty() {
+            return Err(RuntimeError::Zenoh(
+                "--mode client does not listen: a client is reached through its router; \
+                 drop --listen"
+                    .into(),
+            ));
+        }
+        let mut config = match &self.zenoh_config {
+            Some(path) => Config::from_file(path).map_err(|source| RuntimeError::Config {
+                path: path.clone(),
+                message: source.to_string(),
+            })?,
+            None => {
+                let mut c = Config::default();
+                if !self.queued {
+                    set(&mut c, "transport/unicast/lowlatency", "true")?;
+                    set(&mut c, "transport/unicast/qos/enabled", "false")?;
+                }
+                c
+            }
+        };
+        set(&mut config, "mode", "\"client\"")?;
+        set(&mut config, "connect/endpoints", &json_list(&self.connect))?;
+        // A client started before its router keeps dialling for --timeout instead of failing
+        // at once (Zenoh's client default), so start order does not matter.
+        let wait_ms = (self.timeout().as_millis() as u64).max(1);
+        set(&mut config, "connect/timeout_ms", &wait_ms.to_string())?;
+        set(&mut config, "scouting/multicast/enabled", "false")?;
+        Ok(config)
+    }
+
     pub fn timeout(&self) -> Duration {
         Duration::from_secs_f64(self.timeout.clamp(0.001, 1e6))
     }
@@ -137,6 +195,36 @@ fn step_and_seconds(text: &str) -> Result<(u64, f64), String> {
     let step = step.parse().map_err(|e| format!("step `{step}`: {e}"))?;
     let seconds = positive_seconds(seconds)?;
     Ok((step, seconds))
+}
+
+/// The configuration of a Zenoh router that the clients of a run meet at: listening on
+/// `listen`, the low-latency transport unless `queued` (a link is low-latency only when both
+/// ends ask for it), no multicast scouting (its clients are told where it is).
+pub fn router_config(
+    listen: &[String],
+    zenoh_config: Option<&std::path::Path>,
+    queued: bool,
+) -> Result<Config, RuntimeError> {
+    let mut config = match zenoh_config {
+        Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?,
+        None => {
+            let mut c = Config::default();
+            if !queued {
+                set(&mut c, "transport/unicast/lowlatency", "true")?;
+                set(&mut c, "transport/unicast/qos/enabled", "false")?;
+            }
+            set(&mut c, "scouting/multicast/enabled", "false")?;
+            c
+        }
+    };
+    set(&mut config, "mode", "\"router\"")?;
+    if !listen.is_empty() {
+        set(&mut config, "listen/endpoints", &json_list(listen))?;
+    }
+    Ok(config)
 }
 
 fn set(c: &mut Config, key: &str, value: &str) -> Result<(), RuntimeError> {

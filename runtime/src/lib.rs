@@ -21,7 +21,7 @@ pub mod service;
 #[cfg(test)]
 mod tests;
 
-pub use args::{default_listen, ZenohArgs};
+pub use args::{default_listen, router_config, SessionMode, ZenohArgs};
 pub use process::{configure_process, exit_code, finish};
 pub use service::{run_args, serve};
 
@@ -119,6 +119,12 @@ enum Incoming {
     },
     /// Data delivered in bulk (see [`Link::subscribe_bulk`]).
     Batch(Vec<(String, Vec<u8>)>),
+}
+
+/// Opens a Zenoh router (see [`router_config`]); it routes for its clients while the returned
+/// session is open.
+pub fn open_router(config: zenoh::Config) -> Result<Session, RuntimeError> {
+    zenoh::open(config).wait().map_err(zerr)
 }
 
 /// A Zenoh session bound to a run and a role.

@@ -189,3 +189,21 @@ pub fn record_run(bin: &str, dir: &Path, scenario: &str, out: &str, extra: &[&st
     let o = run(Path::new(bin), dir, &args);
     assert!(o.status.success(), "{scenario}: {}", o.stderr);
 }
+
+/// A shipped 300 km/h FE scenario cut to 1 s (83 m from the first interior support), its
+/// catenary file by absolute path.
+pub fn short_fe_scenario(dir: &Path, shipped: &str) -> PathBuf {
+    let text = fs::read_to_string(repo().join("scenarios").join(shipped)).unwrap();
+    let catenary = repo().join("scenarios/en50318/catenary.toml");
+    let text = text
+        .replace(
+            "fe = \"en50318/catenary.toml\"",
+            &format!("fe = {:?}", catenary.to_string_lossy()),
+        )
+        .replace("duration = 3.6", "duration = 1.0")
+        .replace("evaluate_from = 2.16", "evaluate_from = 0.5");
+    assert!(text.contains("duration = 1.0") && text.contains("evaluate_from = 0.5"));
+    let path = dir.join(shipped);
+    fs::write(&path, text).unwrap();
+    path
+}

@@ -10,6 +10,7 @@ pub mod plot;
 pub mod replay;
 pub mod resume;
 pub mod ring_node;
+pub mod router;
 pub mod run;
 pub mod schema;
 pub mod sweep;
