@@ -17,6 +17,7 @@ pub mod rest;
 pub mod resume;
 pub mod sampled;
 pub mod scene;
+pub mod structure;
 pub mod summary;
 pub mod sweep;
 pub mod validate;
@@ -68,6 +69,11 @@ pub enum OrchestratorError {
     },
     #[error("{}: {message}", path.display())]
     Recording { path: PathBuf, message: String },
+    #[error("cannot install the signal handlers: {0}")]
+    Signals(std::io::Error),
+    /// `orchestrator view`: rerun missing, or it failed.
+    #[error("rerun ({}): {message}", program.display())]
+    Viewer { program: PathBuf, message: String },
     #[error("{}: the replay differs from the recording, first on {topic} at step {step}", path.display())]
     Differs {
         path: PathBuf,

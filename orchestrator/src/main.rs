@@ -23,6 +23,10 @@ enum Command {
     /// Design, then run a scenario and print the contact-force summary. By default plant,
     /// observer and controller run as separate processes on loopback over Zenoh.
     Run(cmd::run::Args),
+    /// Open a recording in rerun with the paper's figures laid out (the contact force against
+    /// its target, x1, x1', x2, x2' with their estimates, u) beside the 3D view of the head
+    /// under the line; `--web` serves it to a browser instead.
+    View(cmd::view::Args),
     /// Print a recording's channels, message counts, time range and metadata.
     Inspect(cmd::inspect::Args),
     /// Replay a recording. By default the recorded scenario is run again and every step
@@ -80,6 +84,7 @@ fn main() -> ExitCode {
 fn execute(command: Command) -> Result<(), OrchestratorError> {
     match command {
         Command::Run(args) => cmd::run::execute(args),
+        Command::View(args) => cmd::view::execute(args),
         Command::Inspect(args) => cmd::inspect::execute(args),
         Command::Replay(args) => cmd::replay::execute(args),
         Command::Resume(args) => cmd::resume::execute(args),

@@ -266,6 +266,25 @@ impl Recorder {
         }
         let urdf = crate::scene::ros2_string(&crate::scene::urdf());
         recorder.message(crate::scene::URDF_TOPIC, 0, &urdf)?;
+        let line = crate::structure::LineStructure::of(info.scenario).map_err(|message| {
+            OrchestratorError::Recording {
+                path: path.to_path_buf(),
+                message,
+            }
+        })?;
+        let (name, encoding, data) = crate::scene::ros2_string_schema();
+        recorder.add_channel(
+            crate::structure::CATENARY_URDF_TOPIC,
+            &name,
+            &encoding,
+            &data,
+            "cdr",
+        )?;
+        recorder.message(
+            crate::structure::CATENARY_URDF_TOPIC,
+            0,
+            &crate::scene::ros2_string(&line.urdf()),
+        )?;
         for (topic, message) in TOPICS {
             recorder.add_channel(topic, message, "protobuf", DESCRIPTOR_SET, "protobuf")?;
         }

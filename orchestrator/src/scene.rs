@@ -236,12 +236,18 @@ pub fn channels() -> Vec<(&'static str, String, String, Vec<u8>, &'static str)> 
     vec![
         (SCENE_TOPIC, sn, se, sd, "protobuf"),
         (TF_TOPIC, tn, te, td, "protobuf"),
-        (
-            URDF_TOPIC,
-            "std_msgs/msg/String".into(),
-            "ros2msg".into(),
-            b"string data".to_vec(),
-            "cdr",
-        ),
+        {
+            let (name, encoding, data) = ros2_string_schema();
+            (URDF_TOPIC, name, encoding, data, "cdr")
+        },
     ]
+}
+
+/// The ROS 2 `std_msgs/msg/String` schema: (name, encoding, data).
+pub fn ros2_string_schema() -> (String, String, Vec<u8>) {
+    (
+        "std_msgs/msg/String".into(),
+        "ros2msg".into(),
+        b"string data".to_vec(),
+    )
 }

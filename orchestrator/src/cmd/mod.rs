@@ -15,6 +15,7 @@ pub mod run;
 pub mod schema;
 pub mod sweep;
 pub mod validate;
+pub mod view;
 
 /// What every command module uses.
 pub mod prelude {

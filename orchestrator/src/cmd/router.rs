@@ -20,41 +20,19 @@ pub struct Args {
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
     let config = runtime::router_config(&args.listen, args.zenoh_config.as_deref(), args.queued)
         .map_err(OrchestratorError::Runtime)?;
-    // Zenoh's threads inherit the mask: the signals stay pending for sigwait below.
-    let signals = block_termination_signals();
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])
+        .map_err(OrchestratorError::Signals)?;
     let session = runtime::open_router(config).map_err(OrchestratorError::Runtime)?;
     println!(
         "zenoh router {} listening on {}; clients: --mode client --connect <endpoint>. Stop with Ctrl-C.",
         session.zid(),
         args.listen.join(", ")
     );
-    let signal = wait_for(&signals);
+    let signal = signals.forever().next().unwrap_or(SIGTERM);
     println!("router stopped (signal {signal})");
     drop(session);
     Ok(())
-}
-
-fn block_termination_signals() -> libc::sigset_t {
-    // SAFETY: sigset_t is plain data initialised by sigemptyset; the calls only read and write
-    // the set and this thread's mask.
-    unsafe {
-        let mut set: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut set);
-        libc::sigaddset(&mut set, libc::SIGINT);
-        libc::sigaddset(&mut set, libc::SIGTERM);
-        libc::sigaddset(&mut set, libc::SIGHUP);
-        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
-        set
-    }
-}
-
-fn wait_for(set: &libc::sigset_t) -> i32 {
-    let mut signal = 0;
-    // SAFETY: `set` is an initialised signal set; sigwait writes one int.
-    unsafe {
-        libc::sigwait(set, &mut signal);
-    }
-    signal
 }

@@ -1,0 +1,173 @@
+//! The overhead line drawn in rerun: the contact wire, the messenger wire, the supports and
+//! the droppers over the route the run covers, as a second URDF (`/catenary/robot_description`)
+//! whose visuals sit on the root link `world`. rerun 0.41 draws a URDF from an MCAP but not
+//! Foxglove's `SceneUpdate`; Foxglove keeps drawing the wire from `/scene` (with its uplift)
+//! and is not given this topic in its layout, so it draws the wire once.
+//!
+//! Where the structure comes from: the FE line's own supports and droppers; a structural
+//! stiffness map's spans and droppers; the two-stiffness model's span (supports only, it has
+//! no droppers); a dense (CSV) map's period, supports only.
+//!
+//! Static: the wire is drawn at rest. Its uplift under the head is in the `/scene` wire and in
+//! the plots.
+
+use plant::spatial::SpatialMap;
+use protocol::scenario::CatenaryModel;
+
+use crate::scene::{FRAME_HEIGHT, HEAD_OFFSET};
+
+pub const CATENARY_URDF_TOPIC: &str = "/catenary/robot_description";
+
+/// Height of the messenger wire above the contact wire, m (EN 50318's reference system height).
+const SYSTEM_HEIGHT: f64 = 1.2;
+/// Most droppers drawn (a long route with a dropper every 6 m would draw thousands).
+const MAX_DROPPERS: usize = 2000;
+
+/// Supports and droppers of the line over the route [from, to].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineStructure {
+    pub from: f64,
+    pub to: f64,
+    pub supports: Vec<f64>,
+    pub droppers: Vec<f64>,
+}
+
+/// Positions `start + n·period + offset` (n ≥ 0, offset each of `offsets`) within [from, to].
+fn periodic(start: f64, period: f64, offsets: &[f64], from: f64, to: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    if !(period > 0.0) {
+        return out;
+    }
+    let first = ((from - start) / period).floor().max(0.0) as u64;
+    let last = ((to - start) / period).ceil().max(0.0) as u64;
+    for n in first..=last {
+        for o in offsets {
+            let x = start + n as f64 * period + o;
+            if (from..=to).contains(&x) && out.len() < MAX_DROPPERS {
+                out.push(x);
+            }
+        }
+    }
+    out
+}
+
+impl LineStructure {
+    /// The structure of the scenario's line over the positions the run visits.
+    pub fn of(scenario: &protocol::Scenario) -> Result<LineStructure, String> {
+        let (from, to) = plant::build::route(scenario)?;
+        // A little of the line beyond each end, so the first and last spans show whole.
+        let c = &scenario.catenary;
+        let (supports, droppers) = match c.model {
+            CatenaryModel::TwoStiffness => {
+                let span = c.span.unwrap_or(0.0);
+                let (a, b) = (from - span, to + span);
+                (periodic(0.0, span, &[0.0], a, b), Vec::new())
+            }
+            CatenaryModel::FiniteElement => {
+                let p = plant::fe::params(scenario)?;
+                let length = p.geometry.span_length * p.geometry.spans as f64;
+                let within = |x: &f64| (0.0..=length).contains(x);
+                let supports: Vec<f64> = periodic(0.0, p.geometry.span_length, &[0.0], 0.0, length);
+                let droppers = periodic(
+                    0.0,
+                    p.geometry.span_length,
+                    &p.geometry.dropper_positions,
+                    0.0,
+                    length,
+                )
+                .into_iter()
+                .filter(within)
+                .collect();
+                (supports, droppers)
+            }
+            CatenaryModel::SpatialMap => match plant::build::spatial_map(scenario)? {
+                SpatialMap::Structural(m) => {
+                    let period = m.period();
+                    let mut droppers_in_period = Vec::new();
+                    for (spec, start) in m.specs().iter().zip(m.supports()) {
+                        droppers_in_period.extend(spec.droppers.iter().map(|d| start + d));
+                    }
+                    let supports_in_period = &m.supports()[..m.supports().len() - 1];
+                    let (a, b) = (from - 70.0, to + 70.0);
+                    (
+                        periodic(0.0, period, supports_in_period, a, b),
+                        periodic(0.0, period, &droppers_in_period, a, b),
+                    )
+                }
+                SpatialMap::Dense(m) => {
+                    let (a, b) = (from - 70.0, to + 70.0);
+                    (periodic(m.start(), m.period(), &[0.0], a, b), Vec::new())
+                }
+            },
+        };
+        let from = supports.first().copied().unwrap_or(from).min(from);
+        let to = supports.last().copied().unwrap_or(to).max(to);
+        Ok(LineStructure {
+            from,
+            to,
+            supports,
+            droppers,
+        })
+    }
+
+    /// The URDF: one `world` link whose visuals are the wires, supports and droppers.
+    pub fn urdf(&self) -> String {
+        let wire_z = FRAME_HEIGHT + HEAD_OFFSET + 0.05;
+        let messenger_z = wire_z + SYSTEM_HEIGHT;
+        let length = (self.to - self.from).max(0.1);
+        let middle = 0.5 * (self.from + self.to);
+        let mut visuals = String::new();
+        let mut visual = |x: f64, z: f64, size: (f64, f64, f64), material: &str| {
+            visuals.push_str(&format!(
+                "    <visual><origin xyz=\"{x:.3} 0 {z:.3}\"/><geometry><box size=\"{:.3} {:.3} {:.3}\"/></geometry><material name=\"{material}\"/></visual>\n",
+                size.0, size.1, size.2
+            ));
+        };
+        visual(middle, wire_z, (length, 0.03, 0.03), "contact_wire");
+        visual(middle, messenger_z, (length, 0.03, 0.03), "messenger_wire");
+        for &s in &self.droppers {
+            visual(
+                s,
+                0.5 * (wire_z + messenger_z),
+                (0.02, 0.02, SYSTEM_HEIGHT),
+                "dropper",
+            );
+        }
+        // Masts from the ground to just above the messenger wire, with a cantilever arm.
+        for &s in &self.supports {
+            let top = messenger_z + 0.3;
+            visual(s, 0.5 * top, (0.2, 0.2, top), "mast");
+            visual(s, messenger_z, (0.08, 2.2, 0.08), "mast");
+        }
+        format!(
+            r#"<?xml version="1.0"?>
+<robot name="catenary">
+  <material name="contact_wire"><color rgba="0.85 0.55 0.1 1"/></material>
+  <material name="messenger_wire"><color rgba="0.55 0.4 0.2 1"/></material>
+  <material name="dropper"><color rgba="0.5 0.5 0.5 1"/></material>
+  <material name="mast"><color rgba="0.35 0.35 0.38 1"/></material>
+  <link name="world">
+{visuals}  </link>
+</robot>
+"#
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::periodic;
+
+    #[test]
+    fn periodic_positions_cover_the_range_and_no_more() {
+        assert_eq!(
+            periodic(0.0, 60.0, &[0.0], 50.0, 190.0),
+            vec![60.0, 120.0, 180.0]
+        );
+        assert_eq!(
+            periodic(0.0, 60.0, &[5.0, 55.0], 0.0, 120.0),
+            vec![5.0, 55.0, 65.0, 115.0]
+        );
+        assert!(periodic(0.0, 0.0, &[0.0], 0.0, 10.0).is_empty());
+    }
+}
