@@ -37,11 +37,7 @@ fn main() -> ExitCode {
         None => runtime::finish("controller", controller::wire::run(&cli.zenoh)),
         Some(Command::Serve { zenoh }) => runtime::finish(
             "controller",
-            runtime::serve(
-                &zenoh,
-                protocol::wire::Role::Controller,
-                controller::wire::run,
-            ),
+            runtime::serve(&zenoh, protocol::wire::Role::Controller),
         ),
         Some(Command::Gains { design }) => match controller::describe_design_file(&design) {
             Ok(text) => {

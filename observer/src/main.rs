@@ -37,7 +37,7 @@ fn main() -> ExitCode {
         None => runtime::finish("observer", observer::wire::run(&cli.zenoh)),
         Some(Command::Serve { zenoh }) => runtime::finish(
             "observer",
-            runtime::serve(&zenoh, protocol::wire::Role::Observer, observer::wire::run),
+            runtime::serve(&zenoh, protocol::wire::Role::Observer),
         ),
         Some(Command::Gains { design }) => match observer::describe_design_file(&design) {
             Ok(text) => {

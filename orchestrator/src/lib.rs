@@ -69,6 +69,13 @@ pub enum OrchestratorError {
     },
     #[error("{}: {message}", path.display())]
     Recording { path: PathBuf, message: String },
+    #[error("sweep point {speed_kmh} km/h, gamma {gamma} (run {run}): {source}")]
+    SweepPoint {
+        speed_kmh: f64,
+        gamma: f64,
+        run: String,
+        source: Box<OrchestratorError>,
+    },
     #[error("cannot install the signal handlers: {0}")]
     Signals(std::io::Error),
     /// `orchestrator view`: rerun missing, or it failed.
@@ -118,6 +125,7 @@ impl OrchestratorError {
             | OrchestratorError::Differs { .. }
             | OrchestratorError::Resolve { .. } => 1,
             OrchestratorError::Runtime(e) => runtime::exit_code(e),
+            OrchestratorError::SweepPoint { source, .. } => source.exit_code(),
             _ => 2,
         }
     }

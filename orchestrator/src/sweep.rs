@@ -87,16 +87,26 @@ pub fn run(
                     return;
                 };
                 let case = &cases[i];
-                let a = runtime::run_args(args, &format!("sweep-{stamp}-{i}"));
+                let run = format!("sweep-{stamp}-{i}");
+                let a = runtime::run_args(args, &run);
+                let (speed_kmh, gamma) = (
+                    case.scenario.train.speed_kmh.unwrap_or(0.0),
+                    case.scenario.observer.gamma,
+                );
                 let outcome =
-                    distributed::run(case, &Participants::Services(a), None, None, |_| {}).map(
-                        |r| SweepRow {
-                            speed_kmh: case.scenario.train.speed_kmh.unwrap_or(0.0),
-                            gamma: case.scenario.observer.gamma,
+                    distributed::run(case, &Participants::Services(a), None, None, |_| {})
+                        .map(|r| SweepRow {
+                            speed_kmh,
+                            gamma,
                             summary: r.summary,
                             steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
-                        },
-                    );
+                        })
+                        .map_err(|source| OrchestratorError::SweepPoint {
+                            speed_kmh,
+                            gamma,
+                            run,
+                            source: Box::new(source),
+                        });
                 if let Ok(mut r) = results.lock() {
                     r[i] = Some(outcome);
                 }

@@ -121,10 +121,7 @@ fn main() -> ExitCode {
         return runtime::finish("plant", plant::wire::run_hosting(&cli.zenoh, &hosted));
     };
     if let Command::Serve { zenoh } = &command {
-        return runtime::finish(
-            "plant",
-            runtime::serve(zenoh, protocol::wire::Role::Plant, plant::wire::run),
-        );
+        return runtime::finish("plant", runtime::serve(zenoh, protocol::wire::Role::Plant));
     }
     match tool(command) {
         Ok(()) => ExitCode::SUCCESS,

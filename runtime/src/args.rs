@@ -170,6 +170,41 @@ impl ZenohArgs {
         Ok(config)
     }
 
+    /// The command-line arguments that give these options back (for a child participant).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = vec!["--run".into(), self.run.clone()];
+        for e in &self.connect {
+            a.extend(["--connect".into(), e.clone()]);
+        }
+        for e in &self.listen {
+            a.extend(["--listen".into(), e.clone()]);
+        }
+        if self.mode == SessionMode::Client {
+            a.extend(["--mode".into(), "client".into()]);
+        }
+        if let Some(path) = &self.zenoh_config {
+            a.extend(["--zenoh-config".into(), path.display().to_string()]);
+        }
+        a.extend(["--timeout".into(), self.timeout.to_string()]);
+        a.extend(["--step-timeout".into(), self.step_timeout.to_string()]);
+        if self.queued {
+            a.push("--queued-transport".into());
+        }
+        if let Some(step) = self.kill_self_at_step {
+            a.extend(["--kill-self-at-step".into(), step.to_string()]);
+        }
+        if let Some((step, seconds)) = self.stall_at_step {
+            a.extend(["--stall-at-step".into(), format!("{step}:{seconds}")]);
+        }
+        if self.protocol_version != PROTOCOL_VERSION {
+            a.extend([
+                "--protocol-version".into(),
+                self.protocol_version.to_string(),
+            ]);
+        }
+        a
+    }
+
     pub fn timeout(&self) -> Duration {
         Duration::from_secs_f64(self.timeout.clamp(0.001, 1e6))
     }

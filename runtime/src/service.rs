@@ -1,6 +1,6 @@
 //! Participant services: one long-lived process hosting many runs.
 
-use std::collections::HashSet;
+use std::collections::{HashSet, VecDeque};
 
 use protocol::wire::Role;
 
@@ -51,22 +51,32 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
     }
 }
 
-/// `<participant> serve`: stays up and hosts many runs at once, one participant instance (with
-/// its own session) per run id, started when the run's first Instantiate arrives - like FMU
-/// instantiation. Runs until the process is stopped.
-pub fn serve(
-    args: &ZenohArgs,
-    role: Role,
-    participant: fn(&ZenohArgs) -> Result<(), RuntimeError>,
-) -> Result<(), RuntimeError> {
+/// How many recent run ids a service remembers, so that the Instantiate a run repeats until
+/// answered starts one participant, not one per copy (bounded: a study may host millions).
+const REMEMBERED_RUNS: usize = 4096;
+
+/// `<participant> serve`: stays up and hosts many runs at once, one participant per run id,
+/// started when the run's first Instantiate arrives - like FMU instantiation.
+///
+/// Each hosted run is a child process: this same executable, as a plain participant of that
+/// run. A run's Zenoh session, threads and buffers end with its process, so a service hosting
+/// a long study does not grow (in threads each run's closed session left links and memory
+/// behind: RSS +70 MB, +20 fds per 100 runs), and a participant that crashes or is killed
+/// mid-run takes only its own run down. Runs until the process is stopped.
+pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
+    let program = std::env::current_exe()
+        .map_err(|e| RuntimeError::Zenoh(format!("cannot find this executable: {e}")))?;
     let service_args = ZenohArgs {
         queued: true,
+        kill_self_at_step: None,
+        stall_at_step: None,
         ..args.clone()
     };
     let mut link = Link::open(&service_args, role)?;
     link.subscribe_any_run(&format!("pac/*/{}/instantiate", role.name()))?;
     link.declare_token(&service_token(role))?;
-    let mut hosted = HashSet::new();
+    let mut hosted: HashSet<String> = HashSet::new();
+    let mut order: VecDeque<String> = VecDeque::new();
     loop {
         let item = link
             .rx
@@ -78,15 +88,36 @@ pub fn serve(
         let Some(run) = key.strip_prefix("pac/").and_then(|k| k.split('/').next()) else {
             continue;
         };
-        if !key.ends_with("/instantiate") || !hosted.insert(run.to_string()) {
+        if !key.ends_with("/instantiate") || hosted.contains(run) {
             continue;
         }
-        let run_args = run_args(args, run);
-        tracing::info!("{} hosts run {run}", role.name());
-        std::thread::spawn(move || {
-            if let Err(e) = participant(&run_args) {
-                tracing::warn!("{} in run {}: {e}", role.name(), run_args.run);
+        hosted.insert(run.to_string());
+        order.push_back(run.to_string());
+        if order.len() > REMEMBERED_RUNS {
+            if let Some(old) = order.pop_front() {
+                hosted.remove(&old);
             }
-        });
+        }
+        host(&program, role, &run_args(args, run));
+    }
+}
+
+/// Starts the participant of one run as a child process, and a thread that reaps it.
+fn host(program: &std::path::Path, role: Role, run_args: &ZenohArgs) {
+    let run = run_args.run.clone();
+    match std::process::Command::new(program)
+        .args(run_args.to_args())
+        .stdin(std::process::Stdio::null())
+        .spawn()
+    {
+        Ok(mut child) => {
+            tracing::info!("{} hosts run {run} (process {})", role.name(), child.id());
+            std::thread::spawn(move || match child.wait() {
+                Ok(status) if status.success() => {}
+                Ok(status) => tracing::warn!("{} in run {run}: {status}", role.name()),
+                Err(e) => tracing::warn!("{} in run {run}: {e}", role.name()),
+            });
+        }
+        Err(e) => tracing::warn!("{} cannot host run {run}: {e}", role.name()),
     }
 }

@@ -59,3 +59,35 @@ fn hosted_runs_do_not_dial_a_port_zero_listener() {
     };
     assert_eq!(run_args(&hub, "r2").connect, ["tcp/127.0.0.1:7447"]);
 }
+
+/// What a service hands its child participant parses back to the same options.
+#[test]
+fn connection_options_survive_the_trip_through_a_command_line() {
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+    }
+    let given = ZenohArgs {
+        run: "r7".into(),
+        connect: strings(&["tcp/127.0.0.1:7447", "tcp/10.0.0.2:7447"]),
+        listen: strings(&["tcp/127.0.0.1:0"]),
+        mode: crate::SessionMode::Client,
+        zenoh_config: Some("/etc/pac/plant.json5".into()),
+        timeout: 12.5,
+        step_timeout: 0.25,
+        queued: true,
+        kill_self_at_step: Some(300),
+        stall_at_step: Some((40, 0.5)),
+        protocol_version: 99,
+    };
+    let mut argv = vec!["plant".to_string()];
+    argv.extend(given.to_args());
+    let parsed = <Cli as clap::Parser>::try_parse_from(&argv).unwrap().zenoh;
+    assert_eq!(format!("{parsed:?}"), format!("{given:?}"));
+    let plain = ZenohArgs::default();
+    let mut argv = vec!["plant".to_string()];
+    argv.extend(plain.to_args());
+    let parsed = <Cli as clap::Parser>::try_parse_from(&argv).unwrap().zenoh;
+    assert_eq!(format!("{parsed:?}"), format!("{plain:?}"));
+}

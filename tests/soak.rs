@@ -1,0 +1,221 @@
+//! Soak: participant services host a few hundred short runs (a sweep round after round, one
+//! round with hosted participants killed mid-run, one after a service was killed and
+//! restarted) and do not grow: each service's RSS, open file descriptors and threads after
+//! the last round stay within a stated bound of their values after the first, read from /proc.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use common::{free_port, repo, run, sibling, start, Guard};
+
+const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
+const ROLES: [&str; 3] = ["plant", "observer", "controller"];
+
+/// A service's footprint: resident memory (kB), open file descriptors, threads.
+#[derive(Debug, Clone, Copy)]
+struct Footprint {
+    rss_kb: u64,
+    fds: usize,
+    threads: u64,
+}
+
+fn footprint(pid: u32) -> Footprint {
+    let status = fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let field = |name: &str| -> u64 {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{name} not in /proc/{pid}/status"))
+    };
+    Footprint {
+        rss_kb: field("VmRSS:"),
+        fds: fs::read_dir(format!("/proc/{pid}/fd")).unwrap().count(),
+        threads: field("Threads:"),
+    }
+}
+
+/// The children of `pid` that host a sweep run.
+fn hosted_runs(pid: u32) -> Vec<i32> {
+    common::processes_with("sweep-")
+        .into_iter()
+        .filter(|child| {
+            fs::read_to_string(format!("/proc/{child}/stat"))
+                .ok()
+                .and_then(|s| {
+                    // pid (comm) state ppid ...: the comm may hold spaces, so split after ')'.
+                    let rest = s.rsplit_once(')')?.1.to_string();
+                    rest.split_whitespace().nth(1)?.parse::<u32>().ok()
+                })
+                == Some(pid)
+        })
+        .collect()
+}
+
+fn service(role: &str, hub: &str, dir: &Path, tag: &str) -> Guard {
+    let mut args = vec!["serve"];
+    if role == "plant" {
+        args.extend(["--listen", hub]);
+    } else {
+        args.extend(["--connect", hub, "--listen", "tcp/127.0.0.1:0"]);
+    }
+    start(&sibling(BIN, role), dir, tag, &args)
+}
+
+fn sweep(dir: &Path, hub: &str, json: &str) -> common::Outcome {
+    run(
+        Path::new(BIN),
+        dir,
+        &[
+            "sweep",
+            "short.toml",
+            "--speeds",
+            "150:340:10",
+            "--gammas",
+            "20,30",
+            "--jobs",
+            "4",
+            "--connect",
+            hub,
+            "--timeout",
+            "10",
+            "--json",
+            json,
+        ],
+    )
+}
+
+#[test]
+fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let text = fs::read_to_string(repo().join("scenarios/paper.toml"))
+        .unwrap()
+        .replacen("duration = 5.0 ", "duration = 0.5 ", 1)
+        .replacen("evaluate_from = 2.0 ", "evaluate_from = 0.2 ", 1);
+    assert!(text.contains("duration = 0.5 ") && text.contains("evaluate_from = 0.2 "));
+    fs::write(dir.path().join("short.toml"), text).unwrap();
+    let hub = format!("tcp/127.0.0.1:{}", free_port());
+    let mut services: Vec<Guard> = ROLES
+        .iter()
+        .map(|role| service(role, &hub, dir.path(), role))
+        .collect();
+    let pids = |s: &[Guard]| -> Vec<u32> { s.iter().map(|g| g.child.id()).collect() };
+    // The rows without their speed (steps/s): the simulated results, which must not change.
+    let rows = |json: &str| -> Vec<serde_json::Value> {
+        let text = fs::read_to_string(dir.path().join(json)).unwrap();
+        let mut rows: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+        for r in &mut rows {
+            r.as_object_mut().unwrap().remove("steps_per_s");
+        }
+        rows
+    };
+
+    // Round 1: 40 runs; the footprint after it is the reference.
+    let first = sweep(dir.path(), &hub, "r1.json");
+    assert!(first.status.success(), "{}", first.stderr);
+    let reference = rows("r1.json");
+    assert_eq!(reference.len(), 40);
+    let before: Vec<Footprint> = pids(&services).into_iter().map(footprint).collect();
+
+    let mut runs = 40;
+    for round in 2..=6 {
+        let o = sweep(dir.path(), &hub, "r.json");
+        assert!(o.status.success(), "round {round}: {}", o.stderr);
+        assert!(
+            rows("r.json") == reference,
+            "round {round} differs from round 1"
+        );
+        runs += 40;
+    }
+
+    // A fault round: hosted plant and controller processes killed mid-sweep. The sweep fails
+    // naming the run; the services stay up.
+    let faulty = std::thread::scope(|scope| {
+        let sweeping = scope.spawn(|| sweep(dir.path(), &hub, "f.json"));
+        let mut killed = 0;
+        let deadline = Instant::now() + Duration::from_secs(60);
+        for service in [&services[0], &services[2]] {
+            loop {
+                assert!(Instant::now() < deadline, "no hosted run to kill");
+                if let Some(&child) = hosted_runs(service.child.id()).first() {
+                    // SAFETY: kill(2) on a process we found hosting a run of this test.
+                    unsafe {
+                        libc::kill(child, libc::SIGKILL);
+                    }
+                    killed += 1;
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        assert_eq!(killed, 2);
+        sweeping.join().unwrap()
+    });
+    runs += 40;
+    assert!(
+        !faulty.status.success(),
+        "a sweep with killed participants succeeded"
+    );
+    assert!(
+        faulty.stderr.contains("sweep point ") && faulty.stderr.contains("(run sweep-"),
+        "{}",
+        faulty.stderr
+    );
+    for (role, s) in ROLES.iter().zip(services.iter_mut()) {
+        assert!(
+            s.child.try_wait().unwrap().is_none(),
+            "the {role} service died"
+        );
+    }
+
+    // The observer service killed and started again: the next round uses the new one.
+    services[1].child.kill().unwrap();
+    services[1].child.wait().unwrap();
+    services[1] = service("observer", &hub, dir.path(), "observer2");
+    let again = sweep(dir.path(), &hub, "r.json");
+    assert!(
+        again.status.success(),
+        "after the restart: {}",
+        again.stderr
+    );
+    assert!(
+        rows("r.json") == reference,
+        "after the restart, a row differs"
+    );
+    runs += 40;
+
+    // The plant and controller services hosted every run; the restarted observer service only
+    // the last round, so its footprint is printed, not bounded.
+    let after: Vec<Footprint> = pids(&services).into_iter().map(footprint).collect();
+    for ((role, b), a) in ROLES.iter().zip(&before).zip(&after) {
+        eprintln!("{role} service: after round 1 {b:?}, after {runs} runs {a:?}");
+        if *role == "observer" {
+            continue;
+        }
+        assert!(
+            a.rss_kb <= b.rss_kb + 8 * 1024,
+            "{role}: RSS grew: {b:?} -> {a:?}"
+        );
+        assert!(a.fds <= b.fds + 4, "{role}: fds grew: {b:?} -> {a:?}");
+        assert!(
+            a.threads <= b.threads + 12,
+            "{role}: threads grew: {b:?} -> {a:?}"
+        );
+    }
+    // Every hosted run has ended with its run.
+    for (role, s) in ROLES.iter().zip(&services) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while !hosted_runs(s.child.id()).is_empty() {
+            assert!(
+                Instant::now() < deadline,
+                "{role}: hosted runs outlived their runs"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
