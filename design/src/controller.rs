@@ -177,11 +177,18 @@ pub fn synthesize(
 }
 
 /// Problem (10) in scaled coordinates with the vertex LMIs `which` (indices into CONSTRAINTS).
+/// Bound on X_s when (10) is unbounded (a region the open loop already meets leaves every
+/// multiple of a solution a solution, and trace X has no maximum: Clarabel reports
+/// DualInfeasible, which the design used to report as "no alpha is feasible"). Shrinking a
+/// solution keeps (10), so the bound loses no feasible region.
+const X_BOUND_WHEN_UNBOUNDED: f64 = 1.0;
+
 fn problem(
     d: &Data,
     alpha: f64,
     beta: f64,
     which: &[usize],
+    bound: Option<f64>,
 ) -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
     let n = 5;
     // Strictness as a rate margin (α + δ, β − δ) rather than an absolute ε·I: the LMIs are
@@ -205,6 +212,12 @@ fn problem(
             p.psd(CONSTRAINTS[c], m.plus(&xe.scale(2.0 * (beta - delta))))?;
         }
     }
+    if let Some(bound) = bound {
+        p.nsd(
+            "X bounded",
+            xe.plus_constant(&(-DMatrix::<f64>::identity(n, n) * bound)),
+        )?;
+    }
     p.maximize_trace(&x);
     Ok((p, x))
 }
@@ -213,18 +226,26 @@ fn problem(
 /// that cannot hold even alone, and the largest α that is feasible with this β.
 fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
     let all = [0, 1, 2, 3];
-    let (p, x) = problem(d, alpha, beta, &all).map_err(|source| DesignError::Solve {
-        design: "controller",
-        lmi: "(10)".into(),
-        source,
-        hint: String::new(),
-    })?;
-    let source = match p.solve() {
-        Ok(sol) => return Ok((x.value(&sol.x), SolveInfo::from(&sol))),
-        Err(source) => source,
+    let mut bound = None;
+    let source = loop {
+        let (p, x) = problem(d, alpha, beta, &all, bound).map_err(|source| DesignError::Solve {
+            design: "controller",
+            lmi: "(10)".into(),
+            source,
+            hint: String::new(),
+        })?;
+        match p.solve() {
+            Ok(sol) => return Ok((x.value(&sol.x), SolveInfo::from(&sol))),
+            // Feasible, with X unbounded: solve again with X bounded.
+            Err(lmi::LmiError::Unbounded { .. }) if bound.is_none() => {
+                bound = Some(X_BOUND_WHEN_UNBOUNDED);
+            }
+            Err(source) => break source,
+        }
     };
     let solves = |alpha: f64, which: &[usize]| {
-        problem(d, alpha, beta, which).is_ok_and(|(p, _)| p.solve().is_ok())
+        problem(d, alpha, beta, which, Some(X_BOUND_WHEN_UNBOUNDED))
+            .is_ok_and(|(p, _)| p.solve().is_ok())
     };
     let lmi = all
         .iter()

@@ -73,6 +73,39 @@ pub fn synthesize(
     form: ObserverForm,
     grid_points: usize,
 ) -> Result<ObserverDesign, DesignError> {
+    // A solution that fails an a-posteriori check by a rounding margin is solved again with
+    // the LMI's strictness margins ×10 (rate) and ×100 (P), up to STRICTNESS_RETRIES times:
+    // the accepted design is strictly inside by a margin the checks see, never a looser check.
+    // (Seen: a 6 kg head on a 2 000 N/m line, γ = 2: the decay LMI came back at +3.3e-5.)
+    let mut strictness = 0;
+    loop {
+        match synthesize_with(
+            pantograph,
+            polytope,
+            k0,
+            gamma,
+            form,
+            grid_points,
+            strictness,
+        ) {
+            Err(DesignError::Check(_)) if strictness < STRICTNESS_RETRIES => strictness += 1,
+            result => return result,
+        }
+    }
+}
+
+/// How many times a design that fails a check is solved again more strictly.
+const STRICTNESS_RETRIES: i32 = 2;
+
+fn synthesize_with(
+    pantograph: &Pantograph,
+    polytope: &Polytope,
+    k0: f64,
+    gamma: f64,
+    form: ObserverForm,
+    grid_points: usize,
+    strictness: i32,
+) -> Result<ObserverDesign, DesignError> {
     let a = [0, 1].map(|i| dyn_of(&pantograph.a(polytope.vertex(i))));
     let c = [0, 1].map(|i| dyn_of(&c_row(form, polytope.vertex(i), k0)));
 
@@ -85,7 +118,7 @@ pub fn synthesize(
         .map(|i| c[i].component_div(&shape.transpose()).norm())
         .fold(0.0, f64::max);
     let t = shape * (c_s / (2.0 * gamma.max(1.0)).sqrt());
-    let (p_s, solver) = solve_scaled(&a, &c, &t, gamma)?;
+    let (p_s, solver) = solve_scaled(&a, &c, &t, gamma, strictness)?;
 
     // e_s = T e: P = T P_s T, L = T⁻¹ L_s with L_s = ½ P_s⁻¹ C_sᵀ and C_s = C T⁻¹.
     let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));
@@ -247,15 +280,24 @@ struct Scaled {
     c: [DMatrix<f64>; 2],
 }
 
-/// Problem (14) in scaled coordinates with the vertex LMIs `which`.
+/// Bound on P_s when (14) is unbounded: for a γ below the plant's own decay rate (e.g. γ = 0
+/// with a 6 kg head on a 2 000 N/m line) a common Lyapunov P of A + γI exists, every multiple
+/// of it satisfies (14), and maximising trace P has no solution (Clarabel: DualInfeasible; the
+/// design used to report "infeasible even for gamma = 0"). Shrinking a solution keeps (14), so
+/// the bound loses no feasible rate; P_s is of order one where the problem is bounded.
+const P_BOUND_WHEN_UNBOUNDED: f64 = 1.0;
+
+/// Problem (14) in scaled coordinates with the vertex LMIs `which`, P_s ⪯ `bound`·I if given.
 fn problem(
     d: &Scaled,
     gamma: f64,
     which: &[usize],
     margin: f64,
+    bound: Option<f64>,
+    strictness: i32,
 ) -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
     // Strictness as a rate margin γ + δ (homogeneous in (P, CᵀC), unlike an absolute ε·I).
-    let delta = RATE_MARGIN * gamma.max(1.0);
+    let delta = RATE_MARGIN * gamma.max(1.0) * 10f64.powi(strictness);
     let mut p = lmi::Problem::new();
     let x = p.sym_var(4);
     let pe = lmi::SymExpr::var(&x);
@@ -266,6 +308,12 @@ fn problem(
         "P > 0",
         pe.plus_constant(&(-DMatrix::<f64>::identity(n, n) * margin)),
     )?;
+    if let Some(bound) = bound {
+        p.nsd(
+            "P bounded",
+            pe.plus_constant(&(-DMatrix::<f64>::identity(n, n) * bound)),
+        )?;
+    }
     for &i in which {
         let ctc = d.c[i].transpose() * &d.c[i];
         p.nsd(
@@ -286,36 +334,44 @@ fn solve_scaled(
     c: &[DMatrix<f64>; 2],
     t: &DVector<f64>,
     gamma: f64,
+    strictness: i32,
 ) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
     let (tm, ti) = (diag(t), diag(&t.map(|x| 1.0 / x)));
     let d = Scaled {
         a: [&tm * &a[0] * &ti, &tm * &a[1] * &ti],
         c: [&c[0] * &ti, &c[1] * &ti],
     };
-    let mut retry = 0;
+    let (mut retry, mut bound) = (strictness, None);
     let source = loop {
         let margin = P_MARGIN * 100f64.powi(retry);
-        let (p, x) = problem(&d, gamma, &[0, 1], margin).map_err(|source| DesignError::Solve {
-            design: "observer",
-            lmi: "(14)".into(),
-            source,
-            hint: String::new(),
+        let (p, x) = problem(&d, gamma, &[0, 1], margin, bound, strictness).map_err(|source| {
+            DesignError::Solve {
+                design: "observer",
+                lmi: "(14)".into(),
+                source,
+                hint: String::new(),
+            }
         })?;
         match p.solve() {
             Ok(sol) => {
                 let p_s = x.value(&sol.x);
                 // Strictly positive, or the last margin: the caller's checks judge it.
-                if sym_eig_range(&p_s).0 > 0.0 || retry == P_MARGIN_RETRIES {
+                if sym_eig_range(&p_s).0 > 0.0 || retry >= P_MARGIN_RETRIES {
                     return Ok((p_s, SolveInfo::from(&sol)));
                 }
                 retry += 1;
+            }
+            // Feasible, with P unbounded: solve again with P bounded.
+            Err(lmi::LmiError::Unbounded { .. }) if bound.is_none() => {
+                bound = Some(P_BOUND_WHEN_UNBOUNDED);
             }
             // A larger margin cannot make an infeasible problem feasible.
             Err(source) => break source,
         }
     };
     let solves = |gamma: f64, which: &[usize]| {
-        problem(&d, gamma, which, P_MARGIN).is_ok_and(|(p, _)| p.solve().is_ok())
+        problem(&d, gamma, which, P_MARGIN, Some(P_BOUND_WHEN_UNBOUNDED), 0)
+            .is_ok_and(|(p, _)| p.solve().is_ok())
     };
     let lmi = [0, 1]
         .iter()

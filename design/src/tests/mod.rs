@@ -8,6 +8,8 @@ use protocol::{ObserverGains, Scenario};
 use crate::{design, design_for, Design, DesignError, DesignReport};
 use plant::Polytope;
 
+mod grid;
+
 fn paper() -> Scenario {
     Scenario::from_toml_str(
         include_str!("../../../scenarios/paper.toml"),
