@@ -60,6 +60,30 @@ pub fn synthesize(
     beta: f64,
     grid_points: usize,
 ) -> Result<ControllerDesign, DesignError> {
+    // As the observer's: a solution failing a check by a rounding margin, or a solve that
+    // stopped numerically, is solved again with the region's strictness margin ×10 (twice at
+    // most). Seen: m1 = 11 kg, K0 = 2 000 N/m, α = 5: the vertex LMI came back at +5.3e-4.
+    let mut strictness = 0;
+    loop {
+        match synthesize_with(pantograph, polytope, alpha, beta, grid_points, strictness) {
+            Err(e)
+                if strictness < crate::STRICTNESS_RETRIES && crate::worth_a_stricter_solve(&e) =>
+            {
+                strictness += 1
+            }
+            result => return result,
+        }
+    }
+}
+
+fn synthesize_with(
+    pantograph: &Pantograph,
+    polytope: &Polytope,
+    alpha: f64,
+    beta: f64,
+    grid_points: usize,
+    strictness: i32,
+) -> Result<ControllerDesign, DesignError> {
     let data = Data {
         f: [0, 1].map(|i| dyn_of(&pantograph.augmented_a(polytope.vertex(i)))),
         g: dyn_of(&pantograph.augmented_b()),
@@ -85,7 +109,7 @@ pub fn synthesize(
     let g_s = data.g.component_mul(&shape).norm();
     let t = shape * ((2.0 * alpha.max(1.0)).sqrt() / g_s);
 
-    let (x_s, solver) = solve_scaled(&data.scaled(&t), alpha, beta)?;
+    let (x_s, solver) = solve_scaled(&data.scaled(&t), alpha, beta, strictness)?;
 
     // Back to original units: X = T⁻¹ X_s T⁻¹, K = ½ Gᵀ X⁻¹ = ½ G_sᵀ X_s⁻¹ T.
     let scaled = data.scaled(&t);
@@ -189,11 +213,12 @@ fn problem(
     beta: f64,
     which: &[usize],
     bound: Option<f64>,
+    strictness: i32,
 ) -> Result<(lmi::Problem, lmi::SymVar), lmi::LmiError> {
     let n = 5;
     // Strictness as a rate margin (α + δ, β − δ) rather than an absolute ε·I: the LMIs are
     // homogeneous in (X, GGᵀ), so an absolute margin would depend on the solution's size.
-    let delta = RATE_MARGIN * (beta - alpha);
+    let delta = RATE_MARGIN * (beta - alpha) * 10f64.powi(strictness);
     let ggt = &d.g * d.g.transpose();
     let mut p = lmi::Problem::new();
     let x = p.sym_var(n);
@@ -224,15 +249,22 @@ fn problem(
 
 /// One solve of (10) in scaled coordinates: returns X_s. On failure, names the first vertex LMI
 /// that cannot hold even alone, and the largest α that is feasible with this β.
-fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
+fn solve_scaled(
+    d: &Data,
+    alpha: f64,
+    beta: f64,
+    strictness: i32,
+) -> Result<(DMatrix<f64>, SolveInfo), DesignError> {
     let all = [0, 1, 2, 3];
     let mut bound = None;
     let source = loop {
-        let (p, x) = problem(d, alpha, beta, &all, bound).map_err(|source| DesignError::Solve {
-            design: "controller",
-            lmi: "(10)".into(),
-            source,
-            hint: String::new(),
+        let (p, x) = problem(d, alpha, beta, &all, bound, strictness).map_err(|source| {
+            DesignError::Solve {
+                design: "controller",
+                lmi: "(10)".into(),
+                source,
+                hint: String::new(),
+            }
         })?;
         match p.solve() {
             Ok(sol) => return Ok((x.value(&sol.x), SolveInfo::from(&sol))),
@@ -244,7 +276,7 @@ fn solve_scaled(d: &Data, alpha: f64, beta: f64) -> Result<(DMatrix<f64>, SolveI
         }
     };
     let solves = |alpha: f64, which: &[usize]| {
-        problem(d, alpha, beta, which, Some(X_BOUND_WHEN_UNBOUNDED))
+        problem(d, alpha, beta, which, Some(X_BOUND_WHEN_UNBOUNDED), 0)
             .is_ok_and(|(p, _)| p.solve().is_ok())
     };
     let lmi = all

@@ -45,6 +45,24 @@ fn largest_feasible(lo: f64, hi: f64, feasible: impl Fn(f64) -> bool) -> Option<
     Some(ok)
 }
 
+/// How many times a design that fails a check, or whose solve stops numerically, is solved
+/// again with its strictness margins raised.
+const STRICTNESS_RETRIES: i32 = 2;
+
+/// Whether a design error may go away with stricter margins: a check failed by a rounding
+/// margin, or the interior-point solver stopped numerically (a slightly different problem takes
+/// it along another path). A certified infeasibility cannot, nor can bad data.
+fn worth_a_stricter_solve(e: &DesignError) -> bool {
+    matches!(
+        e,
+        DesignError::Check(_)
+            | DesignError::Solve {
+                source: lmi::LmiError::NumericalFailure { .. },
+                ..
+            }
+    )
+}
+
 /// A failed a-posteriori check.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Check {

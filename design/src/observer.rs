@@ -73,8 +73,9 @@ pub fn synthesize(
     form: ObserverForm,
     grid_points: usize,
 ) -> Result<ObserverDesign, DesignError> {
-    // A solution that fails an a-posteriori check by a rounding margin is solved again with
-    // the LMI's strictness margins ×10 (rate) and ×100 (P), up to STRICTNESS_RETRIES times:
+    // A solution that fails an a-posteriori check by a rounding margin, or a solve that stopped
+    // numerically, is solved again with the LMI's strictness margins ×10 (rate) and ×100 (P),
+    // up to STRICTNESS_RETRIES times:
     // the accepted design is strictly inside by a margin the checks see, never a looser check.
     // (Seen: a 6 kg head on a 2 000 N/m line, γ = 2: the decay LMI came back at +3.3e-5.)
     let mut strictness = 0;
@@ -88,14 +89,15 @@ pub fn synthesize(
             grid_points,
             strictness,
         ) {
-            Err(DesignError::Check(_)) if strictness < STRICTNESS_RETRIES => strictness += 1,
+            Err(e)
+                if strictness < crate::STRICTNESS_RETRIES && crate::worth_a_stricter_solve(&e) =>
+            {
+                strictness += 1
+            }
             result => return result,
         }
     }
 }
-
-/// How many times a design that fails a check is solved again more strictly.
-const STRICTNESS_RETRIES: i32 = 2;
 
 fn synthesize_with(
     pantograph: &Pantograph,

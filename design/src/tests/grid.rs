@@ -75,7 +75,7 @@ fn limit(hint: &str) -> Option<f64> {
 }
 
 #[test]
-#[ignore = "open (issue 16): 59 false rejections left, mostly Clarabel failing numerically near or beyond the feasibility limit (docs/RELIABILITY.md); run with --ignored"]
+#[ignore = "open (issue 16): 27 false rejections left, the controller past its largest feasible alpha where Clarabel stops numerically (docs/RELIABILITY.md); run with --ignored"]
 fn every_grid_point_designs_or_is_reported_infeasible_and_none_fails_by_rounding() {
     let (mut designed, mut infeasible) = (0, 0);
     let mut wrong: Vec<String> = Vec::new();
