@@ -63,17 +63,9 @@ pub fn synthesize(
     // As the observer's: a solution failing a check by a rounding margin, or a solve that
     // stopped numerically, is solved again with the region's strictness margin ×10 (twice at
     // most). Seen: m1 = 11 kg, K0 = 2 000 N/m, α = 5: the vertex LMI came back at +5.3e-4.
-    let mut strictness = 0;
-    loop {
-        match synthesize_with(pantograph, polytope, alpha, beta, grid_points, strictness) {
-            Err(e)
-                if strictness < crate::STRICTNESS_RETRIES && crate::worth_a_stricter_solve(&e) =>
-            {
-                strictness += 1
-            }
-            result => return result,
-        }
-    }
+    crate::with_rising_strictness(|strictness| {
+        synthesize_with(pantograph, polytope, alpha, beta, grid_points, strictness)
+    })
 }
 
 fn synthesize_with(

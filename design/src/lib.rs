@@ -63,6 +63,22 @@ fn worth_a_stricter_solve(e: &DesignError) -> bool {
     )
 }
 
+/// Runs `attempt` at strictness 0, then again at 1, 2, … while it fails in a way stricter
+/// margins may cure ([`worth_a_stricter_solve`]), at most [`STRICTNESS_RETRIES`] times.
+fn with_rising_strictness<T>(
+    mut attempt: impl FnMut(i32) -> Result<T, DesignError>,
+) -> Result<T, DesignError> {
+    let mut strictness = 0;
+    loop {
+        match attempt(strictness) {
+            Err(e) if strictness < STRICTNESS_RETRIES && worth_a_stricter_solve(&e) => {
+                strictness += 1
+            }
+            result => return result,
+        }
+    }
+}
+
 /// A failed a-posteriori check.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Check {

@@ -78,9 +78,8 @@ pub fn synthesize(
     // up to STRICTNESS_RETRIES times:
     // the accepted design is strictly inside by a margin the checks see, never a looser check.
     // (Seen: a 6 kg head on a 2 000 N/m line, γ = 2: the decay LMI came back at +3.3e-5.)
-    let mut strictness = 0;
-    loop {
-        match synthesize_with(
+    crate::with_rising_strictness(|strictness| {
+        synthesize_with(
             pantograph,
             polytope,
             k0,
@@ -88,15 +87,8 @@ pub fn synthesize(
             form,
             grid_points,
             strictness,
-        ) {
-            Err(e)
-                if strictness < crate::STRICTNESS_RETRIES && crate::worth_a_stricter_solve(&e) =>
-            {
-                strictness += 1
-            }
-            result => return result,
-        }
-    }
+        )
+    })
 }
 
 fn synthesize_with(

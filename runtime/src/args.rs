@@ -86,18 +86,10 @@ impl ZenohArgs {
             return self.client_config();
         }
         let mut config = match &self.zenoh_config {
-            Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
-                path: path.clone(),
-                message: e.to_string(),
-            })?,
+            Some(path) => from_file(path)?,
             None => {
-                let mut c = Config::default();
+                let mut c = transport_defaults(self.queued)?;
                 set(&mut c, "mode", "\"peer\"")?;
-                // On these 2-core machines the low-latency transport gives ~25 % more steps/s.
-                if !self.queued {
-                    set(&mut c, "transport/unicast/lowlatency", "true")?;
-                    set(&mut c, "transport/unicast/qos/enabled", "false")?;
-                }
                 // Of two gossiping peers only the one with the greater id dials: two peers
                 // dialling each other at once can both be refused and stay unconnected.
                 set(
@@ -147,18 +139,8 @@ impl ZenohArgs {
             ));
         }
         let mut config = match &self.zenoh_config {
-            Some(path) => Config::from_file(path).map_err(|source| RuntimeError::Config {
-                path: path.clone(),
-                message: source.to_string(),
-            })?,
-            None => {
-                let mut c = Config::default();
-                if !self.queued {
-                    set(&mut c, "transport/unicast/lowlatency", "true")?;
-                    set(&mut c, "transport/unicast/qos/enabled", "false")?;
-                }
-                c
-            }
+            Some(path) => from_file(path)?,
+            None => transport_defaults(self.queued)?,
         };
         set(&mut config, "mode", "\"client\"")?;
         set(&mut config, "connect/endpoints", &json_list(&self.connect))?;
@@ -241,16 +223,9 @@ pub fn router_config(
     queued: bool,
 ) -> Result<Config, RuntimeError> {
     let mut config = match zenoh_config {
-        Some(path) => Config::from_file(path).map_err(|e| RuntimeError::Config {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?,
+        Some(path) => from_file(path)?,
         None => {
-            let mut c = Config::default();
-            if !queued {
-                set(&mut c, "transport/unicast/lowlatency", "true")?;
-                set(&mut c, "transport/unicast/qos/enabled", "false")?;
-            }
+            let mut c = transport_defaults(queued)?;
             set(&mut c, "scouting/multicast/enabled", "false")?;
             c
         }
@@ -260,6 +235,24 @@ pub fn router_config(
         set(&mut config, "listen/endpoints", &json_list(listen))?;
     }
     Ok(config)
+}
+
+fn from_file(path: &std::path::Path) -> Result<Config, RuntimeError> {
+    Config::from_file(path).map_err(|e| RuntimeError::Config {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// Zenoh's defaults with the low-latency unicast transport unless `queued`: on these 2-core
+/// machines it gives ~25 % more steps/s.
+fn transport_defaults(queued: bool) -> Result<Config, RuntimeError> {
+    let mut c = Config::default();
+    if !queued {
+        set(&mut c, "transport/unicast/lowlatency", "true")?;
+        set(&mut c, "transport/unicast/qos/enabled", "false")?;
+    }
+    Ok(c)
 }
 
 fn set(c: &mut Config, key: &str, value: &str) -> Result<(), RuntimeError> {
