@@ -65,20 +65,13 @@ impl LineStructure {
             }
             CatenaryModel::FiniteElement => {
                 let p = plant::fe::params(scenario)?;
-                let length = p.geometry.span_length * p.geometry.spans as f64;
-                let within = |x: &f64| (0.0..=length).contains(x);
-                let supports: Vec<f64> = periodic(0.0, p.geometry.span_length, &[0.0], 0.0, length);
-                let droppers = periodic(
-                    0.0,
-                    p.geometry.span_length,
-                    &p.geometry.dropper_positions,
-                    0.0,
-                    length,
+                let span = p.geometry.span_length;
+                let length = span * p.geometry.spans as f64;
+                // `periodic` keeps only positions on the line [0, length].
+                (
+                    periodic(0.0, span, &[0.0], 0.0, length),
+                    periodic(0.0, span, &p.geometry.dropper_positions, 0.0, length),
                 )
-                .into_iter()
-                .filter(within)
-                .collect();
-                (supports, droppers)
             }
             CatenaryModel::SpatialMap => match plant::build::spatial_map(scenario)? {
                 SpatialMap::Structural(m) => {

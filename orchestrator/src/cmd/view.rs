@@ -61,15 +61,22 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
             rerun.display()
         );
     }
-    let dir = TempDir::new()?;
-    let blueprint = dir.path.join("pac-cosim.rbl");
+    // Removed on drop, when rerun has exited.
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("pac-view-{}-", std::process::id()))
+        .tempdir()
+        .map_err(|source| OrchestratorError::Output {
+            path: std::env::temp_dir(),
+            source,
+        })?;
+    let blueprint = dir.path().join("pac-cosim.rbl");
     write(&blueprint, BLUEPRINT)?;
     let stem = args
         .recording
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "recording".into());
-    let rrd = dir.path.join(format!("{stem}.rrd"));
+    let rrd = dir.path().join(format!("{stem}.rrd"));
     let converted = Command::new(&rerun)
         .args(["mcap", "convert"])
         .arg(&args.recording)
@@ -147,35 +154,6 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), OrchestratorError> {
         path: path.to_path_buf(),
         source,
     })
-}
-
-/// A private temporary directory, removed on drop.
-struct TempDir {
-    path: PathBuf,
-}
-
-impl TempDir {
-    fn new() -> Result<TempDir, OrchestratorError> {
-        let path = std::env::temp_dir().join(format!(
-            "pac-view-{}-{}",
-            std::process::id(),
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.subsec_nanos())
-                .unwrap_or(0)
-        ));
-        std::fs::create_dir(&path).map_err(|source| OrchestratorError::Output {
-            path: path.clone(),
-            source,
-        })?;
-        Ok(TempDir { path })
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.path);
-    }
 }
 
 enum Outcome {
