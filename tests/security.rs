@@ -1,9 +1,10 @@
 //! Access control for distributed runs (docs/SECURITY.md): the files `orchestrator certs`
 //! writes give a run over mutual TLS with user/password authentication and ACL rules that equals
 //! the in-process run; peers without a certificate or a password cannot connect; a peer with the
-//! observer's credentials that publishes the actuator command and the orchestrator's control
-//! messages, with the correct envelope, is dropped by the receivers' ACL. A negative control
-//! shows the same rogue does disturb a run without access control.
+//! observer's certificate, password and message keys flooding forged actuator commands and the
+//! orchestrator's control messages, with the correct envelope and tags, gets none accepted: with
+//! the ACL and tags as generated, and with the tags alone (ACL off). A negative control shows
+//! the same rogue does disturb a run without either.
 
 mod common;
 
@@ -14,8 +15,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use common::{free_port, repo, run, sibling, start, Guard};
-use protocol::wire::{self, pb};
-use wait_timeout::ChildExt;
+use protocol::wire::{self, keys, pb, Role};
+use runtime::tags::MessageKeys;
+use zenoh::qos::CongestionControl;
 use zenoh::{Config, Wait};
 
 const BIN: &str = env!("CARGO_BIN_EXE_orchestrator");
@@ -109,7 +111,6 @@ fn start_run(dir: &Path, scenario: &Path, id: &str, certs: Option<&Path>, record
         &endpoint,
         "--record",
         record,
-        "--quiet",
         "--timeout",
         "30",
     ]
@@ -166,8 +167,9 @@ impl Run {
         }
     }
 
-    /// Waits for every process; Ok(seconds) when all succeeded, Err(the orchestrator's stderr).
-    fn finish(self) -> Result<f64, String> {
+    /// Waits for every process; Ok(seconds, the orchestrator's stdout) when all succeeded,
+    /// Err(the orchestrator's stderr and every participant's).
+    fn finish(self) -> Result<(f64, String), String> {
         let o = self.orchestrator.finish();
         let took = self.started.elapsed().as_secs_f64();
         let others: Vec<_> = self.participants.into_iter().map(Guard::finish).collect();
@@ -182,7 +184,7 @@ impl Run {
         for p in others {
             assert!(p.status.success(), "participant: {}", p.stderr);
         }
-        Ok(took)
+        Ok((took, o.stdout))
     }
 }
 
@@ -261,11 +263,30 @@ fn certs_refuses_existing_files_and_bad_input_and_writes_nothing() {
     let certs = generate_certs(dir.path());
     let mut names = common::listing(&certs);
     names.sort();
-    assert_eq!(names.len(), 14, "{names:?}");
+    assert_eq!(names.len(), 18, "{names:?}");
     for role in ["plant", "observer", "controller", "orchestrator"] {
-        for suffix in [".pem", "-key.pem", ".json5"] {
+        for suffix in [".pem", "-key.pem", ".json5", "-keys.toml"] {
             assert!(names.contains(&format!("{role}{suffix}")), "{names:?}");
         }
+    }
+    // Each role's keys file holds the keys of its own pairs only: the plant's check of the
+    // controller is the controller's tag for the plant, and no other file has that key.
+    let keys: BTreeMap<&str, toml::Table> = ["plant", "observer", "controller", "orchestrator"]
+        .iter()
+        .map(|r| {
+            let text = fs::read_to_string(certs.join(format!("{r}-keys.toml"))).unwrap();
+            (*r, text.parse::<toml::Table>().unwrap())
+        })
+        .collect();
+    let key = |role: &str, table: &str, peer: &str| keys[role][table][peer].as_str().unwrap();
+    let controller_to_plant = key("controller", "send", "plant");
+    assert_eq!(key("plant", "receive", "controller"), controller_to_plant);
+    for other in ["observer", "orchestrator"] {
+        let text = fs::read_to_string(certs.join(format!("{other}-keys.toml"))).unwrap();
+        assert!(
+            !text.contains(controller_to_plant),
+            "{other} holds controller -> plant"
+        );
     }
     let before = fs::read(certs.join("ca.pem")).unwrap();
     let c = certs.to_str().unwrap();
@@ -316,6 +337,11 @@ fn certs_refuses_existing_files_and_bad_input_and_writes_nothing() {
     assert_eq!(get("access_control/default_permission"), "\"deny\"");
     assert_eq!(get("transport/link/protocols"), "[\"tls\"]");
     assert_eq!(get("transport/auth/usrpwd/user"), "\"plant\"");
+    assert!(
+        get("metadata").contains("plant-keys.toml"),
+        "{}",
+        get("metadata")
+    );
     assert_eq!(get("connect/endpoints"), "[\"tls/127.0.0.1:7447\"]");
     assert_eq!(get("listen/endpoints"), "[\"tls/0.0.0.0:0\"]");
 }
@@ -369,13 +395,13 @@ fn a_run_over_mutual_tls_with_acl_equals_the_in_process_run_and_unauthenticated_
     eprintln!("plain controller: {}", plain.stderr.trim());
 
     tls.start_participants(d, "tls", Some(&certs));
-    let tls_seconds = tls.finish().expect("the TLS run failed");
+    let (tls_seconds, _) = tls.finish().expect("the TLS run failed");
     assert_same_messages(&d.join("tls.mcap"), &d.join("i.mcap"));
 
     // The same run over plain TCP, for the cost of TLS.
     let mut tcp = start_run(d, &scenario, "tcp", None, "tcp.mcap");
     tcp.start_participants(d, "tcp", None);
-    let tcp_seconds = tcp.finish().expect("the TCP run failed");
+    let (tcp_seconds, _) = tcp.finish().expect("the TCP run failed");
     assert_same_messages(&d.join("tcp.mcap"), &d.join("i.mcap"));
     let (t, p) = (messages(&d.join("tls.mcap")), messages(&d.join("tcp.mcap")));
     assert!(
@@ -388,12 +414,29 @@ fn a_run_over_mutual_tls_with_acl_equals_the_in_process_run_and_unauthenticated_
     );
 }
 
-/// Publishes forged actuator commands and orchestrator messages into run `id`, with the
-/// correct envelope, from the moment the plant has started stepping until the orchestrator
-/// exits, 202 at a time every 200 ms: an injection, not a flood (flooding, Zenoh 1.10 twice
-/// broke the run under load, once letting 107 through the ACL: see docs/SECURITY.md); returns
-/// how many messages it sent.
-fn flood(session: &zenoh::Session, id: &str, orchestrator: &mut Guard) -> u64 {
+/// What a flood published.
+struct Flood {
+    sent: u64,
+    seconds: f64,
+}
+
+impl Flood {
+    fn rate(&self) -> f64 {
+        self.sent as f64 / self.seconds.max(1e-9)
+    }
+}
+
+/// Floods run `id` from the moment the plant has started stepping until the orchestrator exits
+/// (at most 120 s), as fast as one thread publishes: forged actuator commands, and in every
+/// thousand one Control TERMINATE and one Instantiate, all with the run's envelope and, with
+/// `keys` (the observer's), tags made with them. Reliable and blocking on congestion, so what
+/// is counted left the rogue.
+fn flood(
+    session: &zenoh::Session,
+    id: &str,
+    keys: Option<&MessageKeys>,
+    orchestrator: &mut Guard,
+) -> Flood {
     let (tx, rx) = mpsc::channel();
     let _started = session
         .liveliness()
@@ -408,50 +451,132 @@ fn flood(session: &zenoh::Session, id: &str, orchestrator: &mut Guard) -> u64 {
     // forward each other's declarations): from here on the rogue's puts reach the plant.
     rx.recv_timeout(Duration::from_secs(60))
         .expect("the rogue never saw the plant start");
-    let envelope = wire::envelope(id, "");
     let terminate = wire::encode(&pb::Control {
         command: pb::control::Command::Terminate as i32,
         reason: "rogue".into(),
     });
     let put = |key: String, payload: Vec<u8>| {
+        let envelope = wire::encode(&pb::Envelope {
+            protocol_version: wire::PROTOCOL_VERSION,
+            run_id: id.into(),
+            to: String::new(),
+            tags: keys.map_or(Vec::new(), |k| k.tag(&key, "", &payload)),
+        });
         session
             .put(key, payload)
-            .attachment(envelope.clone())
+            .attachment(envelope)
+            .congestion_control(CongestionControl::Block)
             .wait()
             .unwrap();
     };
-    let deadline = Instant::now() + Duration::from_secs(90);
+    let (actuation, control, instantiate) = (
+        keys::output(id, Role::Controller),
+        keys::control(id),
+        keys::instantiate(id, Role::Plant),
+    );
+    let started = Instant::now();
+    let deadline = started + Duration::from_secs(120);
     let (mut sent, mut step) = (0u64, 0u64);
     loop {
-        put(format!("pac/{id}/control"), terminate.clone());
-        put(format!("pac/{id}/plant/instantiate"), terminate.clone());
-        for _ in 0..200 {
+        put(control.clone(), terminate.clone());
+        put(instantiate.clone(), terminate.clone());
+        for _ in 0..998 {
             let forged = pb::ControllerOutput {
                 step,
                 t: step as f64 * 1e-3,
                 actuation: 1e4,
                 integral: 0.0,
             };
-            put(format!("pac/{id}/controller/out"), wire::encode(&forged));
+            put(actuation.clone(), wire::encode(&forged));
             step = (step + 1) % 20_001;
         }
-        sent += 202;
-        let exited = orchestrator
-            .child
-            .wait_timeout(Duration::from_millis(200))
-            .unwrap();
+        sent += 1000;
+        let exited = orchestrator.child.try_wait().unwrap();
         if exited.is_some() || Instant::now() > deadline {
-            return sent;
+            return Flood {
+                sent,
+                seconds: started.elapsed().as_secs_f64(),
+            };
         }
     }
 }
 
+/// Whether every message recorded in `run` is the in-process run's message at its place on
+/// its topic (a run that stopped early recorded a prefix of it): nothing forged was taken.
+fn a_prefix_of_reference(run: &Path, reference: &Path) -> bool {
+    let (a, b) = (messages(run), messages(reference));
+    a.iter()
+        .filter(|(topic, _)| b.contains_key(*topic))
+        .all(|(topic, m)| b[topic].starts_with(m))
+}
+
+/// The outcome a flooded secured run may have: it completed equal to the in-process run, or it
+/// failed naming the cause with a readable recording of what it took, all of it genuine. Returns
+/// the orchestrator's stdout when it completed.
+fn completed_untouched_or_failed_cleanly(
+    leg: &str,
+    result: Result<(f64, String), String>,
+    recording: &Path,
+    reference: &Path,
+) -> Option<String> {
+    match result {
+        Ok((seconds, stdout)) => {
+            assert_same_messages(recording, reference);
+            eprintln!(
+                "{leg}: the flooded run completed in {seconds:.2} s, equal to the in-process run"
+            );
+            Some(stdout)
+        }
+        Err(report) => {
+            let cause = report.lines().find(|l| l.starts_with("orchestrator:"));
+            assert!(cause.is_some(), "{leg}: no cause named:\n{report}");
+            assert!(
+                a_prefix_of_reference(recording, reference),
+                "{leg}: the failed run recorded a message the in-process run does not have"
+            );
+            eprintln!(
+                "{leg}: the flooded run failed cleanly: {}",
+                cause.unwrap_or_default()
+            );
+            None
+        }
+    }
+}
+
+/// How many messages the orchestrator's summary says it dropped for want of a valid tag.
+fn unauthenticated_in(summary: &str) -> u64 {
+    summary
+        .lines()
+        .filter(|l| l.trim_start().starts_with("ignored "))
+        .flat_map(|l| l.rsplit(": ").next().unwrap_or_default().split(", "))
+        .find_map(|part| part.trim().strip_suffix(" without a valid tag"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0)
+}
+
+/// The generated configurations with the access control switched off: what is left against a
+/// rogue with the observer's credentials is the message tags.
+fn without_acl(certs: &Path, dir: &Path) -> PathBuf {
+    let out = dir.join("tags-only");
+    fs::create_dir_all(&out).unwrap();
+    for role in ["orchestrator", "plant", "observer", "controller"] {
+        let text = fs::read_to_string(certs.join(format!("{role}.json5"))).unwrap();
+        let json: String = text.lines().filter(|l| !l.starts_with("//")).collect();
+        let mut value: serde_json::Value = serde_json::from_str(&json).unwrap();
+        value["access_control"]["enabled"] = serde_json::Value::Bool(false);
+        fs::write(out.join(format!("{role}.json5")), value.to_string()).unwrap();
+    }
+    out
+}
+
 #[test]
-fn a_peer_with_the_observers_credentials_cannot_publish_actuation_or_control() {
+fn a_peer_with_the_observers_credentials_flooding_forgeries_gets_none_accepted() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let certs = generate_certs(d);
+    let observer_keys = MessageKeys::load(&certs.join("observer-keys.toml"), Role::Observer)
+        .expect("the observer's keys");
     let scenario = long_scenario(d);
     let s = scenario.to_str().unwrap();
     let local = run(
@@ -460,39 +585,97 @@ fn a_peer_with_the_observers_credentials_cannot_publish_actuation_or_control() {
         &["run", s, "--in-process", "--record", "i.mcap", "--quiet"],
     );
     assert!(local.status.success(), "{}", local.stderr);
+    let reference = d.join("i.mcap");
 
-    // (b) Authenticated as the observer: connected, sees the run, every forged message dropped.
-    let mut tls = start_run(d, &scenario, "acl", Some(&certs), "acl.mcap");
-    let rogue = open_rogue(&certs, Rogue::Observer, &tls.endpoint, "tls/127.0.0.1:0");
-    tls.start_participants(d, "acl", Some(&certs));
-    let sent = flood(&rogue, "acl", &mut tls.orchestrator);
-    let _ = rogue.close().wait();
-    let result = tls.finish();
-    assert!(result.is_ok(), "the run with ACL was disturbed: {result:?}");
-    eprintln!(
-        "ACL run with the rogue: {:.2} s",
-        result.unwrap_or_default()
+    // (b) The generated setup (TLS, ACL and tags), flooded by a peer holding the observer's
+    // certificate, password and message keys.
+    let mut secured = start_run(d, &scenario, "acl", Some(&certs), "acl.mcap");
+    let rogue = open_rogue(
+        &certs,
+        Rogue::Observer,
+        &secured.endpoint,
+        "tls/127.0.0.1:0",
     );
-    assert_same_messages(&d.join("acl.mcap"), &d.join("i.mcap"));
-    eprintln!("ACL: {sent} forged messages dropped, the run equals the in-process one");
+    secured.start_participants(d, "acl", Some(&certs));
+    let sent = flood(
+        &rogue,
+        "acl",
+        Some(&observer_keys),
+        &mut secured.orchestrator,
+    );
+    let _ = rogue.close().wait();
+    eprintln!(
+        "ACL + tags: {} forged messages in {:.2} s ({:.0} messages/s)",
+        sent.sent,
+        sent.seconds,
+        sent.rate()
+    );
+    if let Some(stdout) = completed_untouched_or_failed_cleanly(
+        "ACL + tags",
+        secured.finish(),
+        &d.join("acl.mcap"),
+        &reference,
+    ) {
+        // What got past the ACL to the orchestrator and was dropped for its tag (0 when the
+        // ACL held).
+        let past = unauthenticated_in(&stdout);
+        eprintln!(
+            "ACL + tags: {past} forgeries passed the orchestrator's ACL, dropped for their tags"
+        );
+    }
 
-    // Negative control: the same rogue against a run without access control breaks it.
+    // (c) The tags alone: the access control off in every file, so the forgeries reach the
+    // receivers and only their tags tell them apart.
+    let tags_only = without_acl(&certs, d);
+    let mut tagged = start_run(d, &scenario, "tags", Some(&tags_only), "tags.mcap");
+    let rogue = open_rogue(&certs, Rogue::Observer, &tagged.endpoint, "tls/127.0.0.1:0");
+    tagged.start_participants(d, "tags", Some(&tags_only));
+    let sent = flood(
+        &rogue,
+        "tags",
+        Some(&observer_keys),
+        &mut tagged.orchestrator,
+    );
+    let _ = rogue.close().wait();
+    eprintln!(
+        "tags only: {} forged messages in {:.2} s ({:.0} messages/s)",
+        sent.sent,
+        sent.seconds,
+        sent.rate()
+    );
+    if let Some(stdout) = completed_untouched_or_failed_cleanly(
+        "tags only",
+        tagged.finish(),
+        &d.join("tags.mcap"),
+        &reference,
+    ) {
+        // The orchestrator audits every key of its run: without the ACL the forgeries reached
+        // it, and it dropped them for their tags (had they not reached it, this proves nothing).
+        let dropped = unauthenticated_in(&stdout);
+        eprintln!("tags only: the orchestrator dropped {dropped} messages without a valid tag");
+        assert!(
+            dropped > 0,
+            "no forgery reached the orchestrator:\n{stdout}"
+        );
+    }
+
+    // Negative control: the same rogue against a run without access control or tags breaks it.
     let mut open = start_run(d, &scenario, "open", None, "open.mcap");
     let rogue = open_rogue(&certs, Rogue::Plain, &open.endpoint, "tcp/127.0.0.1:0");
     open.start_participants(d, "open", None);
-    let sent = flood(&rogue, "open", &mut open.orchestrator);
+    let sent = flood(&rogue, "open", None, &mut open.orchestrator);
     let _ = rogue.close().wait();
     // The participants may have been terminated by the rogue: only the orchestrator counts.
     let o = open.orchestrator.finish();
     drop(open.participants);
     if o.status.success() {
         assert!(
-            !same_as_reference(&d.join("open.mcap"), &d.join("i.mcap")),
-            "the rogue's {sent} messages did not disturb a run without ACL: the test proves nothing"
+            !same_as_reference(&d.join("open.mcap"), &reference),
+            "the rogue's {} messages did not disturb a run without ACL: the test proves nothing",
+            sent.sent
         );
     } else {
         let last = o.stderr.lines().last().unwrap_or_default();
-        eprintln!("without ACL the run failed: {last}");
+        eprintln!("without ACL or tags the run failed: {last}");
     }
-    eprintln!("without ACL: {sent} forged messages disturbed the run");
 }

@@ -570,11 +570,13 @@ fn drive(
     }
     let mut summary = summary.finish();
     let mut ignored = link.rejected();
-    // Envelope rejections come from the audit (all keys); decoding ones from the step loop.
+    // Envelope and tag rejections come from the audit (all keys); decoding ones from the step
+    // loop.
     for why in [
         Rejection::NoEnvelope,
         Rejection::OtherVersion,
         Rejection::OtherRun,
+        Rejection::Unauthenticated,
     ] {
         ignored[why.index()] = audit[why.index()].load(std::sync::atomic::Ordering::Relaxed);
     }

@@ -31,7 +31,7 @@ pub struct Summary {
     pub first_outside_t: Option<f64>,
     /// Messages on the run's keys that were dropped unread (distributed runs), by reason in
     /// `protocol::wire::Rejection::ALL` order: a rogue or stale peer's traffic.
-    pub ignored_messages: [u64; 5],
+    pub ignored_messages: [u64; protocol::wire::Rejection::COUNT],
     /// Sessions that claimed a role already held, refused by name.
     pub refused_participants: Vec<String>,
     /// Largest |u − target| of the command over the window, N (what the actuator is asked for).
@@ -174,7 +174,7 @@ impl SummaryBuilder {
             target: self.target,
             outside_design_bounds: self.outside,
             first_outside_t: self.first_outside,
-            ignored_messages: [0; 5],
+            ignored_messages: [0; protocol::wire::Rejection::COUNT],
             refused_participants: Vec::new(),
             actuation_deviation_max: self.deviation_max,
             saturation_percent: self
@@ -235,7 +235,7 @@ impl Summary {
                 .map(|(why, n)| format!("{n} {}", why.name()))
                 .collect();
             s.push_str(&format!(
-                "  ignored {ignored} messages not of this run: {}\n",
+                "  ignored {ignored} messages not of this run or not authentic: {}\n",
                 parts.join(", ")
             ));
         }

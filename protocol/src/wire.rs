@@ -62,7 +62,31 @@ pub fn envelope(run: &str, to: &str) -> Vec<u8> {
         protocol_version: PROTOCOL_VERSION,
         run_id: run.to_string(),
         to: to.to_string(),
+        tags: Vec::new(),
     })
+}
+
+/// The bytes a message's authentication tag covers: a domain label with the protocol version,
+/// the key expression (which names the run), the envelope's `to` and the payload, each
+/// length-prefixed so that no two messages share an input.
+pub fn tag_input(key: &str, to: &str, payload: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(32 + key.len() + to.len() + payload.len());
+    out.extend_from_slice(format!("pac tag v{PROTOCOL_VERSION}\0").as_bytes());
+    for part in [key.as_bytes(), to.as_bytes(), payload] {
+        out.extend_from_slice(&(part.len() as u64).to_le_bytes());
+        out.extend_from_slice(part);
+    }
+    out
+}
+
+/// The role whose message a key carries: the orchestrator publishes the control and every
+/// Instantiate (`pac/<run>/<role>/instantiate` names its receiver); every other key of a run
+/// names its sender (`pac/<run>/<role>/out`, `/ready`, `/failure`, `/checkpoint`).
+pub fn sender_of(key: &str) -> Option<Role> {
+    if key.ends_with("/control") || key.ends_with("/instantiate") {
+        return Some(Role::Orchestrator);
+    }
+    keys::role_in(key)
 }
 
 /// Why a received message was dropped unread.
@@ -78,15 +102,20 @@ pub enum Rejection {
     Undecodable,
     /// A step message of a step other than the one expected (a stale or forged duplicate).
     UnexpectedStep,
+    /// In a secured run, a message without a valid tag from its sender for this receiver (a
+    /// forgery by a peer that holds other credentials, or a tampered message).
+    Unauthenticated,
 }
 
 impl Rejection {
-    pub const ALL: [Rejection; 5] = [
+    pub const COUNT: usize = 6;
+    pub const ALL: [Rejection; Rejection::COUNT] = [
         Rejection::NoEnvelope,
         Rejection::OtherVersion,
         Rejection::OtherRun,
         Rejection::Undecodable,
         Rejection::UnexpectedStep,
+        Rejection::Unauthenticated,
     ];
 
     pub fn name(self) -> &'static str {
@@ -96,6 +125,7 @@ impl Rejection {
             Rejection::OtherRun => "of another run",
             Rejection::Undecodable => "undecodable",
             Rejection::UnexpectedStep => "of an unexpected step",
+            Rejection::Unauthenticated => "without a valid tag",
         }
     }
 

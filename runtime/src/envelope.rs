@@ -4,10 +4,50 @@
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
-use protocol::wire::{self, Rejection};
+use protocol::wire::{self, pb, Rejection};
 use zenoh::Wait;
 
+use crate::tags::MessageKeys;
 use crate::{zerr, Incoming, Link, RejectCounts, RuntimeError};
+
+/// The envelope check of a secured run: the run as [`wire::open_envelope`], then the tag this
+/// role's keys expect from the sender the key names. A message without a valid tag is
+/// `Unauthenticated` whatever its version says, so no forgery reaches the version handling.
+fn open_tagged(
+    keys: &MessageKeys,
+    sample: &zenoh::sample::Sample,
+    run: &str,
+) -> Result<String, Rejection> {
+    let attachment = sample.attachment().ok_or(Rejection::NoEnvelope)?.to_bytes();
+    let e: pb::Envelope = wire::decode(&attachment).map_err(|_| Rejection::NoEnvelope)?;
+    if e.run_id != run {
+        return Err(Rejection::OtherRun);
+    }
+    let payload = sample.payload().to_bytes();
+    if !keys.verify(sample.key_expr().as_str(), &e.to, &payload, &e.tags) {
+        return Err(Rejection::Unauthenticated);
+    }
+    if e.protocol_version != wire::PROTOCOL_VERSION {
+        return Err(Rejection::OtherVersion);
+    }
+    Ok(e.to)
+}
+
+/// The check of any run's message: its envelope, and in a secured run its tag.
+fn open(
+    keys: Option<&MessageKeys>,
+    sample: &zenoh::sample::Sample,
+    expected: &[u8],
+    run: &str,
+) -> Result<String, Rejection> {
+    match keys {
+        Some(keys) => open_tagged(keys, sample, run),
+        None => {
+            let attachment = sample.attachment().map(|a| a.to_bytes());
+            wire::open_envelope(attachment.as_deref(), expected, run)
+        }
+    }
+}
 
 /// Keys of the handshake, whose messages carry the sender's protocol version themselves.
 fn is_handshake(key: &str) -> bool {
@@ -16,7 +56,7 @@ fn is_handshake(key: &str) -> bool {
 
 impl Link {
     /// How many messages this link dropped unread, by [`Rejection`] (in `Rejection::ALL` order).
-    pub fn rejected(&self) -> [u64; 5] {
+    pub fn rejected(&self) -> [u64; Rejection::COUNT] {
         self.rejected.each_ref().map(|c| c.load(Ordering::Relaxed))
     }
 
@@ -31,10 +71,9 @@ impl Link {
         &self,
     ) -> impl Fn(&zenoh::sample::Sample) -> Option<Option<String>> + Send + Sync {
         let (expected, run, me) = (self.envelope.clone(), self.run.clone(), self.id.clone());
-        let counts = self.rejected.clone();
+        let (counts, keys) = (self.rejected.clone(), self.keys.clone());
         move |sample| {
-            let attachment = sample.attachment().map(|a| a.to_bytes());
-            match wire::open_envelope(attachment.as_deref(), &expected, &run) {
+            match open(keys.as_deref(), sample, &expected, &run) {
                 Ok(to) => Some((!to.is_empty() && to != me).then_some(to)),
                 // The handshake of a peer of another version is read: its message carries its
                 // version, and the peer is refused by name instead of timing out unheard.
@@ -53,7 +92,7 @@ impl Link {
     /// delivered when its envelope is of this protocol version and names the run of its key.
     pub fn subscribe_any_run(&mut self, key: &str) -> Result<(), RuntimeError> {
         let tx = self.tx.clone();
-        let counts = self.rejected.clone();
+        let (counts, keys) = (self.rejected.clone(), self.keys.clone());
         let sub = self
             .session
             .declare_subscriber(key.to_string())
@@ -61,8 +100,7 @@ impl Link {
                 let key = sample.key_expr().as_str();
                 let run = key.split('/').nth(1).unwrap_or_default();
                 let expected = wire::envelope(run, "");
-                let attachment = sample.attachment().map(|a| a.to_bytes());
-                if let Err(why) = wire::open_envelope(attachment.as_deref(), &expected, run) {
+                if let Err(why) = open(keys.as_deref(), &sample, &expected, run) {
                     counts[why.index()].fetch_add(1, Ordering::Relaxed);
                     return;
                 }
@@ -84,12 +122,12 @@ impl Link {
     pub fn audit(&mut self, key: &str) -> Result<RejectCounts, RuntimeError> {
         let counts: RejectCounts = Arc::new(Default::default());
         let (expected, run, shared) = (self.envelope.clone(), self.run.clone(), counts.clone());
+        let keys = self.keys.clone();
         let sub = self
             .session
             .declare_subscriber(key.to_string())
             .callback(move |sample| {
-                let attachment = sample.attachment().map(|a| a.to_bytes());
-                if let Err(why) = wire::open_envelope(attachment.as_deref(), &expected, &run) {
+                if let Err(why) = open(keys.as_deref(), &sample, &expected, &run) {
                     shared[why.index()].fetch_add(1, Ordering::Relaxed);
                 }
             })

@@ -18,6 +18,7 @@ mod handshake;
 pub mod process;
 pub mod ring;
 pub mod service;
+pub mod tags;
 #[cfg(test)]
 mod tests;
 
@@ -46,6 +47,8 @@ pub enum RuntimeError {
     Output(String),
     #[error("{}: invalid Zenoh configuration: {message}", path.display())]
     Config { path: PathBuf, message: String },
+    #[error("{}: invalid message keys file: {message}", path.display())]
+    Keys { path: PathBuf, message: String },
     #[error("timed out after {seconds} s waiting for {what}")]
     Timeout { what: String, seconds: f64 },
     #[error("{role} speaks protocol version {theirs}, this {us} speaks {ours}: refused")]
@@ -103,7 +106,7 @@ type BulkBuffer = std::sync::Arc<std::sync::Mutex<(Vec<(String, Vec<u8>)>, u64)>
 pub const PARTICIPANT_TIMEOUT_MARGIN: Duration = Duration::from_secs(2);
 
 /// Counts of dropped messages, by [`Rejection`] (shared with the session's callbacks).
-pub type RejectCounts = Arc<[AtomicU64; 5]>;
+pub type RejectCounts = Arc<[AtomicU64; Rejection::COUNT]>;
 
 /// What the session's callbacks hand to the owner.
 enum Incoming {
@@ -144,6 +147,8 @@ pub struct Link {
     /// The same bytes as Zenoh holds them: cloning shares them, so a put allocates nothing more.
     attachment: zenoh::bytes::ZBytes,
     rejected: RejectCounts,
+    /// A secured run's pair keys: every put is tagged, every message received checked.
+    keys: Option<Arc<tags::MessageKeys>>,
     /// Fault injection: the step at which this process kills itself, or stalls (s).
     kill_at: Option<u64>,
     stall_at: Option<(u64, f64)>,
@@ -166,7 +171,12 @@ pub struct Link {
 impl Link {
     /// Opens the session and subscribes to the run's control and failure keys.
     pub fn open(args: &ZenohArgs, role: Role) -> Result<Link, RuntimeError> {
-        let session = zenoh::open(args.config()?).wait().map_err(zerr)?;
+        let config = args.config()?;
+        let keys = match &args.zenoh_config {
+            Some(path) => tags::MessageKeys::from_config(&config, path, role)?.map(Arc::new),
+            None => None,
+        };
+        let session = zenoh::open(config).wait().map_err(zerr)?;
         let (tx, rx) = mpsc::channel();
         let envelope = if args.protocol_version == wire::PROTOCOL_VERSION {
             wire::envelope(&args.run, "")
@@ -176,6 +186,7 @@ impl Link {
                 protocol_version: args.protocol_version,
                 run_id: args.run.clone(),
                 to: String::new(),
+                tags: Vec::new(),
             })
         };
         let id = session.zid().to_string();
@@ -191,6 +202,7 @@ impl Link {
             attachment: zenoh::bytes::ZBytes::from(envelope.clone()),
             envelope,
             rejected: Arc::new(Default::default()),
+            keys,
             kill_at: args.kill_self_at_step,
             stall_at: args.stall_at_step,
             tx,
@@ -380,9 +392,13 @@ impl Link {
     /// on one transport, and while gossiping peers replace a duplicate transport that mapping
     /// can be missing on the surviving one ("unknown expr_id") and the message is dropped.
     pub fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<(), RuntimeError> {
+        let attachment = match &self.keys {
+            Some(keys) => zenoh::bytes::ZBytes::from(self.tagged_envelope(keys, key, "", &payload)),
+            None => self.attachment.clone(),
+        };
         self.session
             .put(key.to_string(), payload)
-            .attachment(self.attachment.clone())
+            .attachment(attachment)
             .congestion_control(CongestionControl::Block)
             .express(true)
             .wait()
@@ -391,13 +407,39 @@ impl Link {
 
     /// Publishes bytes addressed to one session (its id in the envelope): an Instantiate.
     pub fn put_to(&mut self, key: &str, payload: Vec<u8>, to: &str) -> Result<(), RuntimeError> {
+        let attachment = match &self.keys {
+            Some(keys) => self.tagged_envelope(keys, key, to, &payload),
+            None => wire::envelope(&self.run, to),
+        };
         self.session
             .put(key.to_string(), payload)
-            .attachment(wire::envelope(&self.run, to))
+            .attachment(attachment)
             .congestion_control(CongestionControl::Block)
             .express(true)
             .wait()
             .map_err(zerr)
+    }
+
+    /// The envelope of a secured run's message: this run and version, `to`, and a tag for
+    /// each receiving role.
+    fn tagged_envelope(
+        &self,
+        keys: &tags::MessageKeys,
+        key: &str,
+        to: &str,
+        payload: &[u8],
+    ) -> Vec<u8> {
+        wire::encode(&pb::Envelope {
+            protocol_version: self.version,
+            run_id: self.run.clone(),
+            to: to.to_string(),
+            tags: keys.tag(key, to, payload),
+        })
+    }
+
+    /// Whether this run is secured (its messages tagged and checked).
+    pub fn is_secured(&self) -> bool {
+        self.keys.is_some()
     }
 
     /// Moves one incoming item into the buffers; control and failures become errors.
@@ -688,7 +730,7 @@ impl Link {
                 .map(|(why, n)| format!("{n} {}", why.name()))
                 .collect();
             tracing::warn!(
-                "{} ignored messages not of run {}: {}",
+                "{} ignored messages in run {}: {}",
                 self.role.name(),
                 self.run,
                 parts.join(", ")

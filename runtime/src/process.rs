@@ -35,6 +35,7 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
         | RuntimeError::Refused { .. }
         | RuntimeError::RoleTaken { .. }
         | RuntimeError::Config { .. }
+        | RuntimeError::Keys { .. }
         | RuntimeError::Output(_)
         | RuntimeError::Wire(_) => 2,
         _ => 1,

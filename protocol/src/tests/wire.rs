@@ -161,6 +161,7 @@ fn envelopes_tell_the_runs_messages_from_stale_and_foreign_ones() {
         protocol_version: PROTOCOL_VERSION - 1,
         run_id: "r1".into(),
         to: String::new(),
+        tags: Vec::new(),
     });
     assert_eq!(
         open_envelope(Some(&old), &ours, "r1"),

@@ -1,3 +1,5 @@
+mod tags;
+
 use crate::{default_listen, run_args, ZenohArgs};
 
 fn strings(items: &[&str]) -> Vec<String> {
