@@ -104,7 +104,7 @@ fn foreign_traffic_on_the_runs_keys_is_ignored_counted_and_leaves_the_recording_
     let s = summary_json(dir.path());
     assert_eq!(
         s["ignored_messages"],
-        serde_json::json!([4, 4, 4, 3, 0]),
+        serde_json::json!([4, 4, 4, 3, 0, 0]),
         "{s}"
     );
     replays_identically(dir.path());
