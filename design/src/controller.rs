@@ -267,25 +267,95 @@ fn solve_scaled(
             Err(source) => break source,
         }
     };
-    let solves = |alpha: f64, which: &[usize]| {
-        problem(d, alpha, beta, which, Some(X_BOUND_WHEN_UNBOUNDED), 0)
-            .is_ok_and(|(p, _)| p.solve().is_ok())
+    // The direct solve stopped without a verdict: the margin problem, always strictly
+    // feasible and bounded, says on which side of the boundary this region lies.
+    let verdict = match &source {
+        lmi::LmiError::NumericalFailure { status, iterations } => {
+            match margin(d, alpha, beta, &all) {
+                Ok((t, x_s, info)) if t > MARGIN_TOLERANCE => return Ok((x_s, info)),
+                Ok((t, _, _)) => lmi::LmiError::Infeasible {
+                    status: format!(
+                        "{status} after {iterations} iterations; {} by the margin problem, \
+                         whose best margin is {t:.3e}",
+                        if t < -MARGIN_TOLERANCE {
+                            "certified"
+                        } else {
+                            "on the boundary within the solver's accuracy"
+                        }
+                    ),
+                },
+                Err(_) => source,
+            }
+        }
+        _ => source,
+    };
+    let feasible = |alpha: f64, which: &[usize]| {
+        margin(d, alpha, beta, which).is_ok_and(|(t, _, _)| t > MARGIN_TOLERANCE)
     };
     let lmi = all
         .iter()
-        .find(|&&c| !solves(alpha, &[c]))
+        .find(|&&c| !feasible(alpha, &[c]))
         .map(|&c| CONSTRAINTS[c].to_string())
         .unwrap_or_else(|| "(10), the four vertex LMIs jointly".to_string());
-    let hint = match largest_feasible(0.0, alpha, |a| solves(a, &all)) {
+    let hint = match largest_feasible(0.0, alpha, |a| feasible(a, &all)) {
         Some(a) => format!("; the largest feasible alpha with beta = {beta} is about {a:.4}"),
         None => format!("; no alpha >= 0 is feasible with beta = {beta}"),
     };
     Err(DesignError::Solve {
         design: "controller",
         lmi,
-        source,
+        source: verdict,
         hint,
     })
+}
+
+/// Margins below this (in the scaled coordinates, where X_s is of order one) are within the
+/// solver's accuracy (its tolerances are 1e-7): neither side of the boundary is certified.
+const MARGIN_TOLERANCE: f64 = 1e-6;
+
+/// Bound on X_s in the margin problem. The LMIs are not homogeneous (−GGᵀ), so the bound could
+/// cut off solutions; X_s is scaled to order one, and this leaves three decades of room.
+const MARGIN_X_BOUND: f64 = 1e3;
+
+/// The margin problem of (10) with the vertex LMIs `which`: maximise t subject to
+/// F X + X Fᵀ − G Gᵀ + 2αX ⪯ −t·I, F X + X Fᵀ − G Gᵀ + 2βX ⪰ t·I, X ⪰ t·I, X ⪯ R·I, t ≤ 1. It is
+/// strictly feasible (X = I/2, t very negative) and bounded, so the interior-point solver reaches
+/// its optimum where the design problem, near the boundary of its feasible set, can stop
+/// numerically; t* > 0 is a solution of (10) with margin t*, t* < 0 certifies that none exists
+/// (with X ⪯ R·I). Returns t*, X_s and the solve's figures.
+fn margin(
+    d: &Data,
+    alpha: f64,
+    beta: f64,
+    which: &[usize],
+) -> Result<(f64, DMatrix<f64>, SolveInfo), lmi::LmiError> {
+    let n = 5;
+    let eye = DMatrix::<f64>::identity(n, n);
+    let ggt = &d.g * d.g.transpose();
+    let mut p = lmi::Problem::new();
+    let x = p.sym_var(n);
+    let t = p.scalar_var();
+    let xe = lmi::SymExpr::var(&x);
+    let te = lmi::SymExpr::scalar(t, eye.clone());
+    p.psd("X > tI", xe.minus(&te))?;
+    p.nsd("X bounded", xe.plus_constant(&(-&eye * MARGIN_X_BOUND)))?;
+    p.psd(
+        "t <= 1",
+        lmi::SymExpr::scalar(t, -DMatrix::<f64>::identity(1, 1))
+            .plus_constant(&DMatrix::<f64>::identity(1, 1)),
+    )?;
+    for &c in which {
+        let (i, upper) = (c / 2, c % 2 == 0);
+        let m = xe.lyapunov(&d.f[i]).plus_constant(&(-&ggt));
+        if upper {
+            p.nsd(CONSTRAINTS[c], m.plus(&xe.scale(2.0 * alpha)).plus(&te))?;
+        } else {
+            p.psd(CONSTRAINTS[c], m.plus(&xe.scale(2.0 * beta)).minus(&te))?;
+        }
+    }
+    p.add_objective(t, -1.0);
+    let sol = p.solve()?;
+    Ok((sol.x[t], x.value(&sol.x), SolveInfo::from(&sol)))
 }
 
 const CONSTRAINTS: [&str; 4] = [

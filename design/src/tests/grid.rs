@@ -75,7 +75,6 @@ fn limit(hint: &str) -> Option<f64> {
 }
 
 #[test]
-#[ignore = "open (issue 16): 27 false rejections left, the controller past its largest feasible alpha where Clarabel stops numerically (docs/RELIABILITY.md); run with --ignored"]
 fn every_grid_point_designs_or_is_reported_infeasible_and_none_fails_by_rounding() {
     let (mut designed, mut infeasible) = (0, 0);
     let mut wrong: Vec<String> = Vec::new();
@@ -160,4 +159,50 @@ fn every_grid_point_designs_or_is_reported_infeasible_and_none_fails_by_rounding
         designed > 1000 && infeasible > 40,
         "{designed} / {infeasible}"
     );
+}
+
+/// Regions past the largest feasible α where Clarabel stopped numerically on (10) (the grid's
+/// last 27 false rejections, among them wrong "no alpha >= 0 is feasible" hints): the margin
+/// problem now certifies them infeasible, and names a largest feasible α that designs.
+#[test]
+fn a_region_where_the_solver_stops_numerically_is_certified_infeasible_with_a_limit_that_designs() {
+    let mut paper_like = paper();
+    paper_like.pantograph.m1 = 6.0;
+    paper_like.catenary.k0 = Some(3600.0);
+    paper_like.catenary.v = Some(0.1);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let spatial = Scenario::load(&root.join("spatial-300kmh.toml")).unwrap();
+    for (name, base, alpha, beta) in [
+        ("m1 6, K0 3600, v 0.1", paper_like, 28.0, 30.0),
+        ("spatial-300kmh", spatial, 20.0, 80.0),
+    ] {
+        let mut s = base.clone();
+        s.controller.alpha = alpha;
+        s.controller.beta = beta;
+        let err = match design(&s) {
+            Err(e) => e,
+            Ok(_) => panic!("{name}: alpha {alpha} beta {beta} designed"),
+        };
+        let text = err.to_string();
+        eprintln!("{name}: {text}");
+        let DesignError::Solve {
+            source: lmi::LmiError::Infeasible { .. },
+            hint,
+            ..
+        } = err
+        else {
+            panic!("{name}: not reported infeasible: {text}");
+        };
+        let largest = limit(&hint).unwrap_or_else(|| panic!("{name}: no limit: {hint}"));
+        assert!(largest > 0.0 && largest < alpha, "{name}: {largest}");
+        // Just inside the named limit, the region designs (the bisection's resolution is
+        // alpha/4096).
+        s.controller.alpha = largest * 0.99;
+        if let Err(e) = design(&s) {
+            panic!(
+                "{name}: alpha {} inside the named limit: {e}",
+                s.controller.alpha
+            );
+        }
+    }
 }
