@@ -1,7 +1,8 @@
 //! Soak: participant services host a few hundred short runs (a sweep round after round, one
 //! round with hosted participants killed mid-run, one after a service was killed and
 //! restarted) and do not grow: each service's RSS, open file descriptors and threads after
-//! the last round stay within a stated bound of their values after the first, read from /proc.
+//! the last round stay within a stated bound of their values after the first, read from /proc;
+//! and the undisturbed runs print nothing, in the sweep or in the services.
 
 mod common;
 
@@ -118,6 +119,11 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
     // Round 1: 40 runs; the footprint after it is the reference.
     let first = sweep(dir.path(), &hub, "r1.json");
     assert!(first.status.success(), "{}", first.stderr);
+    // What undisturbed runs printed (their teardown must print nothing), checked after round 6.
+    let mut printed: Vec<String> = Vec::new();
+    if !first.stderr.trim().is_empty() {
+        printed.push(format!("round 1, the sweep:\n{}", first.stderr));
+    }
     let reference = rows("r1.json");
     assert_eq!(reference.len(), 40);
     let before: Vec<Footprint> = pids(&services).into_iter().map(footprint).collect();
@@ -130,8 +136,24 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
             rows("r.json") == reference,
             "round {round} differs from round 1"
         );
+        // An undisturbed run's teardown prints nothing: not in the sweep, not in the services
+        // (whose hosted children write to the service's stderr).
+        if !o.stderr.trim().is_empty() {
+            printed.push(format!("round {round}, the sweep:\n{}", o.stderr));
+        }
         runs += 40;
     }
+    for role in ROLES {
+        let log = fs::read_to_string(dir.path().join(format!(".{role}.err"))).unwrap();
+        if !log.trim().is_empty() {
+            printed.push(format!("the {role} service, over {runs} runs:\n{log}"));
+        }
+    }
+    assert!(
+        printed.is_empty(),
+        "undisturbed runs printed:\n{}",
+        printed.join("\n")
+    );
 
     // A fault round: hosted plant and controller processes killed mid-sweep. The sweep fails
     // naming the run; the services stay up.

@@ -42,11 +42,29 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
     }
 }
 
-/// Log filter used unless `RUST_LOG` is set. Zenoh logs refused duplicate connections between
-/// gossiping peers, and gossip about sessions of runs that already ended, as errors and
-/// warnings; both are harmless here.
-pub const DEFAULT_LOG_FILTER: &str =
-    "warn,zenoh_transport::unicast::establishment=off,zenoh::net::runtime::orchestrator=error";
+/// Log filter used unless `RUST_LOG` is set. Zenoh logs as errors and warnings the routine
+/// churn of a network whose peers come and go run after run, all harmless here (each seen in
+/// the soak test's 240 undisturbed runs, `tests/soak.rs`):
+/// - refused duplicate connections between gossiping peers (`unicast::establishment`), gossip
+///   about sessions of runs that already ended (`runtime::orchestrator`);
+/// - a gossip link state from a peer whose link just closed ("Received LinkStateList from
+///   unknown link", `net::protocol::gossip` / `network`);
+/// - data in flight for a subscription a closing session already undeclared ("Received Data
+///   for unknown expr_id", `api::session`, whose other logs are likewise about ids it no
+///   longer knows);
+/// - a transport closed while it synchronised ("Error syncing transport with peer …: Transport
+///   … is closed", `unicast::universal::transport`);
+/// - a departed peer's key-expression id reused by its successor ("Resource 7 remapped",
+///   `routing::dispatcher::resource`).
+///
+/// A participant's real failure reaches the user as an error of this program naming the role
+/// and step (a lost liveliness token, a step timeout), not through these logs; `RUST_LOG`
+/// shows them again.
+pub const DEFAULT_LOG_FILTER: &str = "warn,zenoh_transport::unicast::establishment=off,\
+     zenoh::net::runtime::orchestrator=error,zenoh::net::protocol::gossip=off,\
+     zenoh::net::protocol::network=off,zenoh::api::session=off,\
+     zenoh_transport::unicast::universal::transport=off,\
+     zenoh::net::routing::dispatcher::resource=off";
 
 /// The exit of a participant binary: the error on stderr, prefixed with the role, and its code.
 pub fn finish(role: &str, result: Result<(), RuntimeError>) -> std::process::ExitCode {
