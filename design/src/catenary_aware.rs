@@ -34,7 +34,7 @@
 //! there is no polytope: one LTI error dynamics A − LC, certified for every k(t).
 
 use nalgebra::{DMatrix, DVector};
-use plant::{Pantograph, Polytope};
+use plant_model::{Pantograph, Polytope};
 use protocol::scenario::{ObserverForm, Sensor};
 use protocol::{ControllerGains, ObserverGains};
 
@@ -84,7 +84,8 @@ impl WireModel {
         if scenario.catenary.model != protocol::scenario::CatenaryModel::FiniteElement {
             return Ok(WireModel::spring());
         }
-        let p = plant::fe::params(scenario).map_err(|message| DesignError::Scenario { message })?;
+        let p = plant_model::fe::params(scenario)
+            .map_err(|message| DesignError::Scenario { message })?;
         let (t, rho) = (p.contact_wire.tension, p.contact_wire.mass_per_length);
         Ok(WireModel::wave_impedance(t, rho))
     }

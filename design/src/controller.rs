@@ -10,7 +10,7 @@
 //! both sides, so the non-strict solver constraints imply the strict LMIs for X ≻ 0.
 
 use nalgebra::{DMatrix, DVector, RowVector5};
-use plant::{Pantograph, Polytope};
+use plant_model::{Pantograph, Polytope};
 use protocol::ControllerGains;
 
 use crate::linalg::{dyn_of, eigenvalues, spd_inverse, sym_eig_range};

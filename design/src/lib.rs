@@ -11,7 +11,7 @@ pub mod scaling;
 
 use std::time::Instant;
 
-use plant::{Pantograph, Polytope};
+use plant_model::{Pantograph, Polytope};
 use protocol::scenario::{ControlMethod, ObserverForm};
 use protocol::Scenario;
 
@@ -172,7 +172,7 @@ pub struct Design {
 
 /// Designs controller and observer for a scenario's pantograph and catenary bounds.
 pub fn design(scenario: &Scenario) -> Result<Design, DesignError> {
-    let (k_min, k_max) = plant::build::design_bounds(scenario)
+    let (k_min, k_max) = plant_model::build::design_bounds(scenario)
         .map_err(|message| DesignError::Scenario { message })?;
     design_for(scenario, Polytope::new(k_min, k_max))
 }

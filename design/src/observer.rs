@@ -11,7 +11,7 @@
 //! Strictness: the rate is tightened to γ + RATE_MARGIN·max(γ, 1).
 
 use nalgebra::{DMatrix, DVector, Matrix4, RowVector4, Vector4};
-use plant::{Pantograph, Polytope};
+use plant_model::{Pantograph, Polytope};
 use protocol::scenario::ObserverForm;
 use protocol::ObserverGains;
 

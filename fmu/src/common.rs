@@ -5,7 +5,7 @@ use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use plant::fmi::{FmiUnit, PlantUnit, Status, UnitState};
+use plant_model::fmi::{FmiUnit, PlantUnit, Status, UnitState};
 
 use crate::FmuError;
 

@@ -5,7 +5,7 @@ use std::ffi::{c_char, c_int, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use plant::fmi::{FmiUnit, Status};
+use plant_model::fmi::{FmiUnit, Status};
 
 use crate::common::{self, call, string, Fmi2Log, Instance, Logger};
 use crate::FmuError;

@@ -6,7 +6,7 @@ use std::ffi::{c_char, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use plant::fmi::{FmiUnit, Status};
+use plant_model::fmi::{FmiUnit, Status};
 
 use crate::common::{self, call, string, Fmi3Log, Instance, Logger};
 use crate::FmuError;

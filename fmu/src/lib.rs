@@ -1,6 +1,6 @@
 //! The plant as a co-simulation FMU (issue 6): hand-written `extern "C"` entry points of
 //! FMI 2.0 ([`fmi2`]) and FMI 3.0 ([`fmi3`]) in one shared library (their symbol names do not
-//! clash), over the plant's FMI state machine [`plant::fmi::PlantUnit`].
+//! clash), over the plant's FMI state machine [`plant_model::fmi::PlantUnit`].
 //!
 //! The C types are written here from the FMI headers: `fmi-export` (crates.io) serves FMI 3.0
 //! only, and `fmi-sys` generates its bindings with bindgen, which needs libclang to build.
@@ -13,8 +13,8 @@ pub mod common;
 pub mod fmi2;
 pub mod fmi3;
 
-use plant::fmi::Status;
-use plant::PlantError;
+use plant_model::fmi::Status;
+use plant_model::PlantError;
 
 /// Errors of the C layer; the plant's own errors pass through with their FMI status.
 #[derive(Debug, thiserror::Error)]

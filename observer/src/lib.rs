@@ -21,8 +21,8 @@
 //! zero-order hold of u that the actuator imposes.
 
 use nalgebra::Vector4;
-use plant::integrator::rk4_step;
-use plant::{Pantograph, Polytope};
+use plant_model::integrator::rk4_step;
+use plant_model::{Pantograph, Polytope};
 use protocol::lifecycle::LifecycleState;
 use protocol::scenario::Sensor;
 use protocol::signals::{ObserverInput, Readings};

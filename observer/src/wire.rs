@@ -2,7 +2,7 @@
 //! the controller's u_k−1), publish ẑ_k, commit. A resumed run starts at the checkpoint's step
 //! K with the checkpoint's u_K−1 (the controller starts at K too and never sends it).
 
-use plant::Polytope;
+use plant_model::Polytope;
 use protocol::signals::{ObserverInput, Readings};
 use protocol::wire::{self, keys, pb, Role};
 use protocol::{CoSimulation, Snapshot};

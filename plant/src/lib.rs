@@ -1,26 +1,24 @@
-//! The plant of the PAC co-simulation: the paper's 2-DOF pantograph under a catenary stiffness.
-//!
-//! Pure math ([`model`], [`catenary`], [`integrator`]) is kept apart from the co-simulation
-//! wrapper ([`participant`]) that hosts it.
+//! The plant participant of the PAC co-simulation: the model of `plant-model` (re-exported here
+//! under the same paths), hosted over Zenoh ([`wire`]), exported as an FMU or replaced by an
+//! external one ([`fmi::export`], [`fmi::external`]), its stiffness maps plotted
+//! ([`spatial::plot`]).
 
-pub mod build;
-pub mod catenary;
-pub mod contact;
-pub mod error;
-pub mod fe;
-pub mod fmi;
-pub mod integrator;
-pub mod model;
-pub mod motion;
-pub mod participant;
-pub mod sensors;
-pub mod spatial;
-pub mod tools;
+pub use plant_model::{
+    build, catenary, contact, error, fe, integrator, model, motion, participant, sensors, tools,
+    Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
+};
+
 pub mod wire;
 
-pub use contact::Contact;
-pub use error::PlantError;
-pub use model::{Pantograph, Polytope};
-pub use motion::SpeedProfile;
-pub use participant::Plant;
-pub use spatial::SpatialMap;
+/// The FMI unit of `plant-model`, with the archive writer and the external-FMU host.
+pub mod fmi {
+    pub use plant_model::fmi::*;
+    pub mod export;
+    pub mod external;
+}
+
+/// The stiffness maps of `plant-model`, with their plots.
+pub mod spatial {
+    pub use plant_model::spatial::*;
+    pub mod plot;
+}

@@ -1,12 +1,12 @@
 //! Design checks against independent computations from the returned gains.
 
 use nalgebra::{Matrix4, Matrix5, RowVector5, Vector4};
-use plant::Pantograph;
+use plant_model::Pantograph;
 use protocol::scenario::ObserverForm;
 use protocol::{ObserverGains, Scenario};
 
 use crate::{design, design_for, Design, DesignError, DesignReport};
-use plant::Polytope;
+use plant_model::Polytope;
 
 mod grid;
 

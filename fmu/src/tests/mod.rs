@@ -25,7 +25,7 @@ fn resources(s: &Scenario) -> (tempfile::TempDir, CString) {
     let dir = tempfile::tempdir().unwrap();
     let text = s.to_toml_string();
     std::fs::write(dir.path().join("scenario.toml"), &text).unwrap();
-    let token = CString::new(plant::fmi::description::token(&text)).unwrap();
+    let token = CString::new(plant_model::fmi::description::token(&text)).unwrap();
     (dir, token)
 }
 
@@ -66,7 +66,7 @@ fn fmi3_run_equals_the_native_plant_and_misuse_is_refused() {
     let i = instantiate3(dir.path(), &token, &mut logs);
     assert!(!i.is_null());
     let u: Vec<f64> = (0..400).map(|k| 100.0 + (k as f64 * 0.02).cos()).collect();
-    let native = plant::tools::simulate_open_loop(&s, &u).unwrap();
+    let native = plant_model::tools::simulate_open_loop(&s, &u).unwrap();
     let h = s.simulation.step;
     let outputs = [2u32, 5];
     let mut y = [0.0; 2];
@@ -230,7 +230,7 @@ fn fmi2_instantiates_from_a_file_uri_and_steps() {
         for k in 0..10 {
             assert_eq!(fmi2::fmi2DoStep(c, k as f64 * h, h, 1), OK);
         }
-        let native = plant::tools::simulate_open_loop(&s, &[150.0; 10]).unwrap();
+        let native = plant_model::tools::simulate_open_loop(&s, &[150.0; 10]).unwrap();
         let mut y = [0.0];
         assert_eq!(fmi2::fmi2GetReal(c, [2u32].as_ptr(), 1, y.as_mut_ptr()), OK);
         assert_eq!(y[0], native[10].force);

@@ -3,13 +3,12 @@
 //! - [`variables`]: the one variable table (name, value reference, causality, …) that defines
 //!   the model; [`description`] writes modelDescription.xml for FMI 2.0 and 3.0 from it.
 //! - [`unit`]: [`PlantUnit`], the FMI 3.0 co-simulation state machine around [`crate::Plant`].
-//! - [`export`]: `plant export-fmu`, the FMU archive around the `plant-fmu` shared library.
-//! - [`external`]: any co-simulation FMU (FMI 3 or 2) loaded from its archive, as an
+//! - In the `plant` crate (it needs zip and libloading): `plant::fmi::export`, the FMU archive
+//!   around the `plant-fmu` shared library, and `plant::fmi::external`, any co-simulation FMU
+//!   (FMI 3 or 2) loaded from its archive, as an
 //!   [`FmiUnit`], so the plant participant can host it instead of [`PlantUnit`].
 
 pub mod description;
-pub mod export;
-pub mod external;
 pub mod unit;
 pub mod variables;
 

@@ -9,12 +9,11 @@
 //!
 //! Both repeat periodically beyond their end (and before their start), so any route has a
 //! stiffness; [`SpatialMap::period`] is the repetition length, to compare with a run's route.
-//! [`generate`] writes reproducible maps, [`plot`] draws them.
+//! [`generate`] writes reproducible maps (`plant::spatial::plot` draws them).
 
 pub mod dense;
 pub mod error;
 pub mod generate;
-pub mod plot;
 pub mod structural;
 
 use std::path::Path;

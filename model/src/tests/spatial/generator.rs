@@ -1,4 +1,4 @@
-//! `plant map generate` and `plant map plot`: reproducibility, read-back, the shipped maps.
+//! `plant map generate`: reproducibility, read-back, the shipped maps.
 
 use super::*;
 use generate::{dense_csv, generate_map, structural_toml, GenerateOptions, LengthRange};
@@ -190,14 +190,4 @@ fn length_range_parses_a_range_or_one_length() {
         .to_string(),
         "55..65"
     );
-}
-
-#[test]
-fn plot_writes_a_png() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("k.png");
-    let map = SpatialMap::Structural(generate_map(&options(3, 5)).unwrap());
-    plot::plot(&map, "test", &out).unwrap();
-    let bytes = std::fs::read(&out).unwrap();
-    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
 }
