@@ -244,8 +244,19 @@ fn rogue_config(certs: &Path, rogue: Rogue, connect: &str, listen: Option<&str>)
     c
 }
 
+/// The rogue sessions live in this test process: give them the binaries' Zenoh runtime, whose
+/// one receive worker also runs the transmit tasks. Without it Zenoh 1.10's TLS link reads and
+/// writes one rustls connection from two threads at once (docs/SECURITY.md), and under the
+/// flood that corrupted the rogue's connection state: this test process aborted on an
+/// allocation of 139 TB in `rustls::ConnectionCommon::check_error` (seen once in four runs).
+/// Read by Zenoh when the process opens its first session.
+fn tls_safe_zenoh_runtime() {
+    runtime::configure_process();
+}
+
 /// Opens a rogue session, polling until the orchestrator listens (deadline 30 s).
 fn open_rogue(certs: &Path, rogue: Rogue, endpoint: &str, listen: &str) -> zenoh::Session {
+    tls_safe_zenoh_runtime();
     let listen = Some(listen);
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
@@ -362,6 +373,7 @@ fn a_run_over_mutual_tls_with_acl_equals_the_in_process_run_and_unauthenticated_
     );
     assert!(local.status.success(), "{}", local.stderr);
 
+    tls_safe_zenoh_runtime();
     let mut tls = start_run(d, &scenario, "tls", Some(&certs), "tls.mcap");
     // The positive control: the observer's own file connects (and so the orchestrator listens).
     let control = open_rogue(&certs, Rogue::Observer, &tls.endpoint, "tls/127.0.0.1:0");

@@ -14,6 +14,7 @@
 
 mod args;
 mod envelope;
+mod error;
 mod handshake;
 pub mod process;
 pub mod ring;
@@ -23,11 +24,12 @@ pub mod tags;
 mod tests;
 
 pub use args::{default_listen, router_config, SessionMode, ZenohArgs};
+use error::zerr;
+pub use error::RuntimeError;
 pub use process::{configure_process, exit_code, finish};
 pub use service::{run_args, serve};
 
 use std::collections::{HashMap, HashSet, VecDeque};
-use std::path::PathBuf;
 use std::sync::atomic::AtomicU64;
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
@@ -36,68 +38,6 @@ use protocol::wire::{self, keys, pb, Rejection, Role};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
-
-/// Errors of the participant runtime.
-#[derive(Debug, thiserror::Error)]
-pub enum RuntimeError {
-    #[error("zenoh: {0}")]
-    Zenoh(String),
-    /// A run output (CSV, recording) that cannot be written: bad output, exit 2 as in-process.
-    #[error("{0}")]
-    Output(String),
-    #[error("{}: invalid Zenoh configuration: {message}", path.display())]
-    Config { path: PathBuf, message: String },
-    #[error("{}: invalid message keys file: {message}", path.display())]
-    Keys { path: PathBuf, message: String },
-    #[error("timed out after {seconds} s waiting for {what}")]
-    Timeout { what: String, seconds: f64 },
-    #[error("{role} speaks protocol version {theirs}, this {us} speaks {ours}: refused")]
-    Version {
-        role: &'static str,
-        us: &'static str,
-        theirs: u32,
-        ours: u32,
-    },
-    #[error("{role} refused to run: {reason}")]
-    Refused { role: &'static str, reason: String },
-    #[error("run terminated by the orchestrator: {reason}")]
-    Terminated { reason: String },
-    #[error("{role} failed at step {step}: {message}")]
-    Failure {
-        role: &'static str,
-        step: u64,
-        message: String,
-    },
-    #[error("{role} left the run")]
-    Lost { role: &'static str },
-    #[error("role {role} of run {run} is already taken by participant {by}: refused")]
-    RoleTaken {
-        role: &'static str,
-        run: String,
-        by: String,
-    },
-    #[error("step {step}: timed out after {seconds} s (the step timeout) waiting for {what}")]
-    StepTimeout {
-        what: String,
-        step: u64,
-        seconds: f64,
-    },
-    #[error("wire: {0}")]
-    Wire(#[from] wire::WireError),
-    #[error(transparent)]
-    Step(#[from] protocol::StepError),
-    #[error("{role} sent step {got} on {key}, expected step {expected}")]
-    OutOfOrder {
-        role: &'static str,
-        key: String,
-        expected: u64,
-        got: u64,
-    },
-}
-
-fn zerr(e: impl std::fmt::Display) -> RuntimeError {
-    RuntimeError::Zenoh(e.to_string())
-}
 
 /// A bulk subscription's unfinished batch and its sample count.
 type BulkBuffer = std::sync::Arc<std::sync::Mutex<(Vec<(String, Vec<u8>)>, u64)>>;
