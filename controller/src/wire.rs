@@ -1,6 +1,6 @@
 //! The controller as a Zenoh participant. Per step k: wait for ẑ_k and y_k, publish u_k, commit.
 
-use protocol::signals::ControllerInput;
+use protocol::schedule;
 use protocol::wire::{self, keys, pb, Role};
 use protocol::{CoSimulation, Snapshot};
 use runtime::{Link, RuntimeError, ZenohArgs};
@@ -21,17 +21,23 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
         }
     }
     let run = link.run_id().to_string();
+    let stage = schedule::stage(Role::Controller).ok_or(RuntimeError::Refused {
+        role: "controller",
+        reason: "the schedule has no controller stage".into(),
+    })?;
     let observer_key = keys::output(&run, Role::Observer);
     let plant_key = keys::output(&run, Role::Plant);
     let output = keys::output(&run, Role::Controller);
-    link.subscribe(&observer_key)?;
-    link.subscribe(&plant_key)?;
-    link.ready(&[Role::Plant, Role::Observer, Role::Orchestrator])?;
+    for from in schedule::inputs_of(Role::Controller) {
+        link.subscribe(&keys::output(&run, from))?;
+    }
+    link.ready(stage.consumers)?;
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);
-    let force_sensor = scenario.force_sensor_index();
+    let (force_sensor, sensors) = (scenario.force_sensor_index(), scenario.sensor_list().len());
     for k in inst.start_step()..=n {
         link.step_reached(k);
+        // The schedule's needs, both of step k: ẑ_k, y_k.
         let e: pb::ObserverOutput = link.next_step(
             &observer_key,
             "the observer's zhat_k",
@@ -48,16 +54,8 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
                 reason: format!("{} estimate values, expected 4", e.estimate.len()),
             })
         })?;
-        let force = match force_sensor {
-            Some(i) => p.measurement.get(i).copied().ok_or_else(|| {
-                RuntimeError::Wire(protocol::wire::WireError::Invalid {
-                    message: "PlantOutput",
-                    reason: format!("no force measurement at step {k}"),
-                })
-            })?,
-            None => p.force,
-        };
-        controller.set_inputs(&ControllerInput { estimate, force });
+        let plant = wire::plant_output(&p, sensors)?;
+        controller.set_inputs(&schedule::controller_input(&plant, estimate, force_sensor));
         let o = controller.outputs();
         let message = pb::ControllerOutput {
             step: k,

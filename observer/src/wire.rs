@@ -3,7 +3,7 @@
 //! K with the checkpoint's u_K−1 (the controller starts at K too and never sends it).
 
 use plant_model::Polytope;
-use protocol::signals::{ObserverInput, Readings};
+use protocol::schedule;
 use protocol::wire::{self, keys, pb, Role};
 use protocol::{CoSimulation, Snapshot};
 use runtime::{Link, RuntimeError, ZenohArgs};
@@ -26,56 +26,48 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
     }
     let start = inst.start_step();
     let run = link.run_id().to_string();
+    let stage = schedule::stage(Role::Observer).ok_or(RuntimeError::Refused {
+        role: "observer",
+        reason: "the schedule has no observer stage".into(),
+    })?;
     let plant_key = keys::output(&run, Role::Plant);
     let controller_key = keys::output(&run, Role::Controller);
     let output = keys::output(&run, Role::Observer);
-    link.subscribe(&plant_key)?;
-    link.subscribe(&controller_key)?;
-    link.ready(&[Role::Controller, Role::Orchestrator])?;
+    for from in schedule::inputs_of(Role::Observer) {
+        link.subscribe(&keys::output(&run, from))?;
+    }
+    link.ready(stage.consumers)?;
     link.wait_start()?;
     let (n, h) = (scenario.steps(), scenario.simulation.step);
-    let force_sensor = scenario.force_sensor_index();
+    let (force_sensor, sensors) = (scenario.force_sensor_index(), scenario.sensor_list().len());
+    // The schedule's needs: y_k, and u_k-1 once the run has published one.
+    let held = stage.before_outputs[1];
     for k in start..=n {
         link.step_reached(k);
         let p: pb::PlantOutput =
             link.next_step(&plant_key, "the plant's y_k", k, |m: &pb::PlantOutput| {
                 m.step
             })?;
-        let previous_actuation = if k == 0 {
-            0.0
-        } else if k == start {
-            observer.previous_actuation()
-        } else {
+        let previous_actuation = if schedule::exists_at(&held, k, start) {
             let c: pb::ControllerOutput = link.next_step(
                 &controller_key,
                 "the controller's u_k-1",
-                k - 1,
+                k - held.lag,
                 |m: &pb::ControllerOutput| m.step,
             )?;
             c.actuation
+        } else if k == 0 {
+            0.0
+        } else {
+            // A resumed run: the checkpoint's u_K-1.
+            observer.previous_actuation()
         };
-        let readings = Readings::from_slice(&p.measurement)
-            .filter(|r| r.len() == scenario.sensor_list().len())
-            .ok_or_else(|| {
-                RuntimeError::Wire(wire::WireError::Invalid {
-                    message: "PlantOutput",
-                    reason: format!(
-                        "{} measurements at step {k}, the scenario declares {} sensors",
-                        p.measurement.len(),
-                        scenario.sensor_list().len()
-                    ),
-                })
-            })?;
-        let force = match force_sensor {
-            Some(i) => readings.as_slice()[i],
-            None => p.force,
-        };
-        observer.set_inputs(&ObserverInput {
-            force,
-            stiffness: p.stiffness,
+        let plant = wire::plant_output(&p, sensors)?;
+        observer.set_inputs(&schedule::observer_input(
+            &plant,
             previous_actuation,
-            readings,
-        });
+            force_sensor,
+        ));
         let message = pb::ObserverOutput {
             step: k,
             t: k as f64 * h,

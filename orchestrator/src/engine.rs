@@ -3,7 +3,8 @@
 //! # Step semantics (the contract the distributed run reproduces bit for bit)
 //!
 //! Communication points t_k = t0 + k·h, k = 0..N with N = duration/h. At each k, in this order
-//! (each arrow is a message in a distributed run):
+//! (each arrow is a message in a distributed run; the needs, the order and the input assembly
+//! are declared once in `protocol::schedule`, which the participant hosts follow too):
 //!
 //! 1. plant → s_k, k_k, y_k = k_k·x1(t_k)                           (`Plant::outputs`)
 //! 2. observer ← (y_k, k_k, u_k−1); it completes [t_k−1, t_k] with u_k−1 held and (y, k)
@@ -25,7 +26,7 @@
 //! has its step-k inputs and none has committed the step. A resumed engine starts at such a k.
 
 use plant::{Plant, Polytope};
-use protocol::signals::{ControllerInput, ObserverInput};
+use protocol::schedule;
 use protocol::{CoSimulation, ControllerGains, ObserverGains, Scenario, Snapshot, StepError};
 
 /// One row of a run: the values at communication point k.
@@ -177,19 +178,14 @@ impl Engine {
     /// Communication point k: outputs exchanged in the schedule's order (plant, observer,
     /// controller); returns the sample and the actuation the plant will hold over the step.
     fn communicate(&mut self, k: u64, last_actuation: f64) -> (Sample, f64) {
+        // The schedule's order (protocol::schedule::ORDER) and its input assembly.
         let out = self.plant.outputs();
-        let measured = out.measured_force(self.force_sensor);
-        self.observer.set_inputs(&ObserverInput {
-            force: measured,
-            stiffness: out.stiffness,
-            previous_actuation: last_actuation,
-            readings: out.readings,
-        });
+        let fs = self.force_sensor;
+        self.observer
+            .set_inputs(&schedule::observer_input(&out, last_actuation, fs));
         let zhat = self.observer.outputs();
-        self.controller.set_inputs(&ControllerInput {
-            estimate: zhat,
-            force: measured,
-        });
+        self.controller
+            .set_inputs(&schedule::controller_input(&out, zhat, fs));
         let mut ctrl = self.controller.outputs();
         if let Some(u) = self.passive {
             ctrl.actuation = u;

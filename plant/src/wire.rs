@@ -9,6 +9,7 @@
 
 use std::path::PathBuf;
 
+use protocol::schedule;
 use protocol::wire::{self, keys, pb, Role};
 use protocol::{CoSimulation, Scenario, Snapshot};
 use runtime::{Link, RuntimeError, ZenohArgs};
@@ -226,8 +227,12 @@ pub fn run_hosting(args: &ZenohArgs, hosted: &Hosted) -> Result<(), RuntimeError
         keys::output(&run, Role::Controller),
         keys::output(&run, Role::Plant),
     );
-    link.subscribe(&input)?;
-    link.ready(&[Role::Observer, Role::Controller, Role::Orchestrator])?;
+    // The schedule: the plant needs only u_k, before its step.
+    for from in schedule::inputs_of(Role::Plant) {
+        link.subscribe(&keys::output(&run, from))?;
+    }
+    let consumers = schedule::stage(Role::Plant).map_or(&[][..], |s| s.consumers);
+    link.ready(consumers)?;
     link.wait_start()?;
     link.declare_token(&keys::started(&run))?;
     let mut o = [0.0; 7];

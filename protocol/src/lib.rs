@@ -3,12 +3,14 @@
 //! - [`scenario`]: the TOML scenario files and their validation.
 //! - [`lifecycle`]: the FMU-style co-simulation interface every participant implements.
 //! - [`signals`]: what plant, observer and controller exchange at each communication point.
+//! - [`schedule`]: the step, declared once: who needs which output at point k.
 //! - [`gains`]: the design the orchestrator hands to the observer and the controller.
 
 pub mod actuator;
 pub mod gains;
 pub mod lifecycle;
 pub mod scenario;
+pub mod schedule;
 pub mod signals;
 pub mod wire;
 

@@ -89,6 +89,42 @@ pub fn sender_of(key: &str) -> Option<Role> {
     keys::role_in(key)
 }
 
+/// The plant's outputs of a step message, checked: four state values, and as many sensor
+/// readings as the scenario declares (`sensors`).
+pub fn plant_output(
+    m: &pb::PlantOutput,
+    sensors: usize,
+) -> Result<crate::signals::PlantOutput, WireError> {
+    let invalid = |reason: String| WireError::Invalid {
+        message: "PlantOutput",
+        reason,
+    };
+    let state: [f64; 4] = m.state.as_slice().try_into().map_err(|_| {
+        invalid(format!(
+            "{} state values at step {}, expected 4",
+            m.state.len(),
+            m.step
+        ))
+    })?;
+    let readings = crate::signals::Readings::from_slice(&m.measurement)
+        .filter(|r| r.len() == sensors)
+        .ok_or_else(|| {
+            invalid(format!(
+                "{} measurements at step {}, the scenario declares {sensors} sensors",
+                m.measurement.len(),
+                m.step
+            ))
+        })?;
+    Ok(crate::signals::PlantOutput {
+        position: m.position,
+        stiffness: m.stiffness,
+        force: m.force,
+        state,
+        readings,
+        actuator_force: m.actuator_force,
+    })
+}
+
 /// Why a received message was dropped unread.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Rejection {

@@ -1,0 +1,192 @@
+//! The co-simulation step, declared once: which outputs each role needs at communication
+//! point k (of which role, of which step), who consumes its own, and what its inputs are made
+//! of. The in-process engine (`orchestrator/src/engine.rs`) and the three participant hosts
+//! (`plant/src/wire.rs`, `observer/src/wire.rs`, `controller/src/wire.rs`) take their
+//! subscriptions, their Ready waits and their input assembly from here, so the step they run is
+//! the same by construction; the byte-identity tests still prove it.
+//!
+//! At point k every role first publishes its outputs at t_k, in [`ORDER`] (each one's inputs
+//! of step k are published earlier in that order), then steps from t_k to t_k+1 holding its
+//! inputs. The plant's only need, u_k, is a need before its step (`before_step`): the plant has
+//! no direct feedthrough, so it publishes y_k before u_k exists.
+
+use crate::signals::{ControllerInput, ObserverInput, PlantOutput};
+use crate::wire::Role;
+
+/// An output a role needs at point k: `from`'s output of step k − `lag`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Need {
+    pub from: Role,
+    pub lag: u64,
+}
+
+/// One role's part of the step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stage {
+    pub role: Role,
+    /// Needed before it publishes its outputs of point k.
+    pub before_outputs: &'static [Need],
+    /// Needed before it steps from point k to k + 1 (after publishing).
+    pub before_step: &'static [Need],
+    /// Who takes its outputs (each must have subscribed before this role steps).
+    pub consumers: &'static [Role],
+}
+
+/// The order in which the roles publish at each point: plant, observer, controller.
+pub const ORDER: [Role; 3] = [Role::Plant, Role::Observer, Role::Controller];
+
+/// The step of the paper's loop (Fig. 3): y_k and k_k go to the observer, which also takes the
+/// u_k−1 held over the interval that just ended; ẑ_k and y_k go to the controller; u_k goes to
+/// the plant (and, at k + 1, to the observer). The orchestrator records every output.
+pub const STEP: [Stage; 3] = [
+    Stage {
+        role: Role::Plant,
+        before_outputs: &[],
+        before_step: &[Need {
+            from: Role::Controller,
+            lag: 0,
+        }],
+        consumers: &[Role::Observer, Role::Controller, Role::Orchestrator],
+    },
+    Stage {
+        role: Role::Observer,
+        before_outputs: &[
+            Need {
+                from: Role::Plant,
+                lag: 0,
+            },
+            Need {
+                from: Role::Controller,
+                lag: 1,
+            },
+        ],
+        before_step: &[],
+        consumers: &[Role::Controller, Role::Orchestrator],
+    },
+    Stage {
+        role: Role::Controller,
+        before_outputs: &[
+            Need {
+                from: Role::Observer,
+                lag: 0,
+            },
+            Need {
+                from: Role::Plant,
+                lag: 0,
+            },
+        ],
+        before_step: &[],
+        consumers: &[Role::Plant, Role::Observer, Role::Orchestrator],
+    },
+];
+
+/// The stage of a participant role (the orchestrator has none: it only records).
+pub fn stage(role: Role) -> Option<&'static Stage> {
+    STEP.iter().find(|s| s.role == role)
+}
+
+/// Every role whose outputs `role` needs, before publishing or before stepping, in the order
+/// declared (the host subscribes to each).
+pub fn inputs_of(role: Role) -> Vec<Role> {
+    let mut out: Vec<Role> = Vec::new();
+    if let Some(s) = stage(role) {
+        for need in s.before_outputs.iter().chain(s.before_step) {
+            if !out.contains(&need.from) {
+                out.push(need.from);
+            }
+        }
+    }
+    out
+}
+
+/// Whether need `n` exists at point k of a run that starts at `start`: an output of a step
+/// before the run's first was never published (the observer's u_k−1 at k = start is its own
+/// held value, 0 at k = 0 or the checkpoint's on a resume).
+pub fn exists_at(n: &Need, k: u64, start: u64) -> bool {
+    k >= start + n.lag
+}
+
+/// The observer's inputs at point k, from the plant's outputs of k and the actuation held over
+/// [t_k−1, t_k): the force the sensors measure (the true force without a force sensor), the
+/// stiffness, the readings.
+pub fn observer_input(
+    plant: &PlantOutput,
+    previous_actuation: f64,
+    force_sensor: Option<usize>,
+) -> ObserverInput {
+    ObserverInput {
+        force: plant.measured_force(force_sensor),
+        stiffness: plant.stiffness,
+        previous_actuation,
+        readings: plant.readings,
+    }
+}
+
+/// The controller's inputs at point k, from the observer's estimate and the plant's measured
+/// force of k.
+pub fn controller_input(
+    plant: &PlantOutput,
+    estimate: [f64; 4],
+    force_sensor: Option<usize>,
+) -> ControllerInput {
+    ControllerInput {
+        estimate,
+        force: plant.measured_force(force_sensor),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each consumer named by a stage needs that stage's outputs, and each need's source names
+    /// the needing role among its consumers: the two halves of the table agree.
+    #[test]
+    fn consumers_and_needs_agree() {
+        for s in &STEP {
+            for c in s.consumers.iter().filter(|c| **c != Role::Orchestrator) {
+                assert!(
+                    inputs_of(*c).contains(&s.role),
+                    "{c:?} does not need {:?}",
+                    s.role
+                );
+            }
+            assert!(
+                s.consumers.contains(&Role::Orchestrator),
+                "{:?} unrecorded",
+                s.role
+            );
+            for from in inputs_of(s.role) {
+                let source = stage(from).expect("a participant");
+                assert!(
+                    source.consumers.contains(&s.role),
+                    "{from:?} -> {:?}",
+                    s.role
+                );
+            }
+        }
+    }
+
+    /// ORDER publishes every same-step need before it is needed: a role's before-output needs
+    /// of lag 0 come from roles earlier in ORDER, so point k never waits on itself.
+    #[test]
+    fn the_order_publishes_each_input_before_it_is_needed() {
+        for (i, role) in ORDER.iter().enumerate() {
+            let s = stage(*role).expect("a participant");
+            for n in s.before_outputs.iter().filter(|n| n.lag == 0) {
+                let j = ORDER.iter().position(|r| *r == n.from).expect("in ORDER");
+                assert!(j < i, "{role:?} needs {:?} of the same step first", n.from);
+            }
+        }
+        assert_eq!(ORDER.len(), STEP.len());
+    }
+
+    #[test]
+    fn a_need_of_a_step_before_the_run_does_not_exist() {
+        let u_previous = STEP[1].before_outputs[1];
+        assert!(!exists_at(&u_previous, 0, 0));
+        assert!(exists_at(&u_previous, 1, 0));
+        assert!(!exists_at(&u_previous, 500, 500));
+        assert!(exists_at(&u_previous, 501, 500));
+    }
+}
