@@ -219,7 +219,7 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
         if *role == "observer" {
             continue;
         }
-        // 12 MB over 280 runs: measured +4 to +9 MB, the service's session keeping each run's
+        // 12 MB over 280 runs: measured +4 to +9 MB, most likely the service's session keeping each run's
         // key expressions in Zenoh's routing tables (eclipse-zenoh/zenoh #2393, #2248: entries
         // of departed peers are not removed), against +56 MB per 150 runs when a hosted run's
         // session leaked with it.
