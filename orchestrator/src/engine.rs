@@ -27,6 +27,7 @@
 
 use plant::{Plant, Polytope};
 use protocol::schedule;
+use protocol::wire::{pb, WireError};
 use protocol::{CoSimulation, ControllerGains, ObserverGains, Scenario, Snapshot, StepError};
 
 /// One row of a run: the values at communication point k.
@@ -45,6 +46,47 @@ pub struct Sample {
     pub readings: protocol::signals::Readings,
     /// The actuator's applied force (None: ideal actuator).
     pub actuator_force: Option<f64>,
+}
+
+impl Sample {
+    /// The row of step k from the participants' three messages of that step, as a distributed
+    /// run receives them and a recording holds them: the one row assembly outside the engine.
+    pub fn from_messages(
+        k: u64,
+        h: f64,
+        p: &pb::PlantOutput,
+        o: &pb::ObserverOutput,
+        c: &pb::ControllerOutput,
+    ) -> Result<Sample, WireError> {
+        let invalid =
+            |message: &'static str, reason: String| WireError::Invalid { message, reason };
+        let four = |v: &[f64], message: &'static str, what: &str| -> Result<[f64; 4], WireError> {
+            v.try_into().map_err(|_| {
+                invalid(
+                    message,
+                    format!("{what} at step {k}: {} values, expected 4", v.len()),
+                )
+            })
+        };
+        Ok(Sample {
+            step: k,
+            t: protocol::signals::time_of_step(0.0, h, k),
+            s: p.position,
+            k: p.stiffness,
+            y: p.force,
+            u: c.actuation,
+            z: four(&p.state, "PlantOutput", "state")?,
+            zhat: four(&o.estimate, "ObserverOutput", "estimate")?,
+            w: c.integral,
+            readings: protocol::signals::Readings::from_slice(&p.measurement).ok_or_else(|| {
+                invalid(
+                    "PlantOutput",
+                    format!("{} measurements at step {k}", p.measurement.len()),
+                )
+            })?,
+            actuator_force: p.actuator_force,
+        })
+    }
 }
 
 /// What the participants need from the design: the polytope and the gains.

@@ -166,37 +166,8 @@ impl Recording {
                     wire::decode(&observer[i]).map_err(|err| e("/observer/out", err))?;
                 let c: pb::ControllerOutput =
                     wire::decode(&controller[i]).map_err(|err| e("/controller/out", err))?;
-                let four = |v: &[f64], what: &str| -> Result<[f64; 4], OrchestratorError> {
-                    v.try_into().map_err(|_| {
-                        bad(
-                            &self.path,
-                            format!("{what} at step {k}: {} values, expected 4", v.len()),
-                        )
-                    })
-                };
-                Ok(Sample {
-                    step: k as u64,
-                    t: protocol::signals::time_of_step(0.0, h, k as u64),
-                    s: p.position,
-                    k: p.stiffness,
-                    y: p.force,
-                    u: c.actuation,
-                    z: four(&p.state, "PlantOutput.state")?,
-                    zhat: four(&o.estimate, "ObserverOutput.estimate")?,
-                    w: c.integral,
-                    readings: protocol::signals::Readings::from_slice(&p.measurement).ok_or_else(
-                        || {
-                            bad(
-                                &self.path,
-                                format!(
-                                    "/plant/out at step {k}: {} measurements",
-                                    p.measurement.len()
-                                ),
-                            )
-                        },
-                    )?,
-                    actuator_force: p.actuator_force,
-                })
+                Sample::from_messages(k as u64, h, &p, &o, &c)
+                    .map_err(|err| bad(&self.path, err.to_string()))
             })
             .collect()
     }

@@ -5,7 +5,6 @@
 
 use std::time::{Duration, Instant};
 
-use protocol::signals::Readings;
 use protocol::wire::{self, keys, pb, Rejection, Role, PROTOCOL_VERSION};
 use runtime::{Link, RejectCounts, RuntimeError, ZenohArgs};
 
@@ -278,20 +277,15 @@ fn collect<P: FnMut(u64)>(
     claimants: Claimants<'_>,
     sinks: Sinks<'_, '_, P>,
 ) -> Result<SummaryBuilder, RuntimeError> {
-    let RunSpec {
-        run,
-        prepared,
-        gains,
-        plan,
-    } = *spec;
-    let scenario = &prepared.scenario;
+    let (run, scenario, plan) = (spec.run, &spec.prepared.scenario, spec.plan);
     let Sinks {
         writer,
         recorder,
         progress,
     } = sinks;
-    let mut summary = SummaryBuilder::new(scenario)
-        .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
+    let polytope = spec.gains.polytope;
+    let mut summary =
+        SummaryBuilder::new(scenario).with_design_bounds(polytope.k_min, polytope.k_max);
     let (n, h, every) = (
         scenario.steps(),
         scenario.simulation.step,
@@ -354,24 +348,7 @@ fn step_sample(
     record(recorder, "/plant/out", k, &p_bytes)?;
     record(recorder, "/observer/out", k, &o_bytes)?;
     record(recorder, "/controller/out", k, &c_bytes)?;
-    Ok(Sample {
-        step: k,
-        t: protocol::signals::time_of_step(0.0, h, k),
-        s: p.position,
-        k: p.stiffness,
-        y: p.force,
-        u: c.actuation,
-        z: four(&p.state, "PlantOutput.state")?,
-        zhat: four(&o.estimate, "ObserverOutput.estimate")?,
-        w: c.integral,
-        readings: Readings::from_slice(&p.measurement).ok_or_else(|| {
-            RuntimeError::Wire(wire::WireError::Invalid {
-                message: "PlantOutput",
-                reason: format!("{} measurements at step {k}", p.measurement.len()),
-            })
-        })?,
-        actuator_force: p.actuator_force,
-    })
+    Sample::from_messages(k, h, &p, &o, &c).map_err(RuntimeError::Wire)
 }
 
 /// The dropped messages by kind: envelope and tag rejections from the audit (it sees every
@@ -565,13 +542,4 @@ pub(super) fn during_step(e: RuntimeError, k: u64) -> RuntimeError {
         },
         other => other,
     }
-}
-
-fn four(v: &[f64], what: &'static str) -> Result<[f64; 4], RuntimeError> {
-    v.try_into().map_err(|_| {
-        RuntimeError::Wire(wire::WireError::Invalid {
-            message: what,
-            reason: format!("{} values, expected 4", v.len()),
-        })
-    })
 }
