@@ -142,99 +142,9 @@ impl Recorder {
             source,
         })?;
         let e = |err| mcap_error(path, err);
-        let mut writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(CHUNK_BYTES))
-            .profile("")
-            .library(format!(
-                "pac-cosim orchestrator {}",
-                env!("CARGO_PKG_VERSION")
-            ))
-            .create(file)
-            .map_err(e)?;
-        let meta = |name: &str, pairs: &[(&str, String)]| mcap::records::Metadata {
-            name: name.to_string(),
-            metadata: pairs
-                .iter()
-                .map(|(k, v)| (k.to_string(), v.clone()))
-                .collect(),
-        };
-        writer
-            .write_metadata(&meta(
-                "scenario",
-                &[("toml", info.scenario.to_toml_string())],
-            ))
-            .map_err(e)?;
-        writer
-            .write_metadata(&meta("design", &[("json", info.design_json.clone())]))
-            .map_err(e)?;
-        writer
-            .write_metadata(&meta(
-                "build",
-                &[
-                    ("version", env!("CARGO_PKG_VERSION").to_string()),
-                    ("git_commit", env!("PAC_GIT_COMMIT").to_string()),
-                    (
-                        "protocol_version",
-                        protocol::wire::PROTOCOL_VERSION.to_string(),
-                    ),
-                    ("mode", info.mode.to_string()),
-                    ("blas_kernel", design::blas_kernel()),
-                ],
-            ))
-            .map_err(e)?;
-        let started = now_ns();
-        writer
-            .write_metadata(&meta(
-                "run",
-                &[
-                    ("wall_clock_start_ns", started.to_string()),
-                    ("wall_clock_start_utc", utc_stamp(started / 1_000_000_000)),
-                ],
-            ))
-            .map_err(e)?;
-        if let Ok(data) = std::fs::read(info.scenario_file) {
-            writer
-                .attach(&mcap::Attachment {
-                    log_time: 0,
-                    create_time: started,
-                    name: info
-                        .scenario_file
-                        .file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_else(|| "scenario.toml".into()),
-                    media_type: "application/toml".into(),
-                    data: data.into(),
-                })
-                .map_err(e)?;
-        }
-        if let (Some(name), Some(data)) = (
-            &info.scenario.catenary.map,
-            &info.scenario.catenary.map_data,
-        ) {
-            writer
-                .attach(&mcap::Attachment {
-                    log_time: 0,
-                    create_time: 0,
-                    name: name.clone(),
-                    media_type: if name.ends_with(".csv") {
-                        "text/csv".into()
-                    } else {
-                        "application/toml".into()
-                    },
-                    data: data.as_bytes().into(),
-                })
-                .map_err(e)?;
-        }
-        writer
-            .attach(&mcap::Attachment {
-                log_time: 0,
-                create_time: 0,
-                name: "foxglove-layout.json".into(),
-                media_type: "application/json".into(),
-                data: FOXGLOVE_LAYOUT.as_bytes().into(),
-            })
-            .map_err(e)?;
+        let mut writer = open_writer(file).map_err(e)?;
+        let started = write_metadata(&mut writer, info).map_err(e)?;
+        write_attachments(&mut writer, info, started).map_err(e)?;
         // Schemas and channels after the metadata and attachments: the writer puts them in the
         // open chunk, and a metadata record closes it, which would leave a chunk without
         // messages. They are added after the first message too (the URDF): once a chunk holds
@@ -257,41 +167,50 @@ impl Recorder {
             scene_every: crate::scene::scene_every(h),
             target_force: info.scenario.controller.target_force,
         };
+        recorder.write_channels(info)?;
+        Ok(recorder)
+    }
+
+    /// The schemas and channels, with the two URDF messages: the robot's URDF first (its
+    /// message keeps the chunk that holds the schemas from being empty), the line's, then the
+    /// step topics and the derived 3-D view topics.
+    fn write_channels(&mut self, info: &RecordingInfo<'_>) -> Result<(), OrchestratorError> {
+        let path = self.path.clone();
         let derived = crate::scene::channels();
         let (urdf_channel, others): (Vec<_>, Vec<_>) = derived
             .into_iter()
             .partition(|(topic, ..)| *topic == crate::scene::URDF_TOPIC);
         for (topic, name, encoding, data, message_encoding) in urdf_channel {
-            recorder.add_channel(topic, &name, &encoding, &data, message_encoding)?;
+            self.add_channel(topic, &name, &encoding, &data, message_encoding)?;
         }
         let urdf = crate::scene::ros2_string(&crate::scene::urdf());
-        recorder.message(crate::scene::URDF_TOPIC, 0, &urdf)?;
+        self.message(crate::scene::URDF_TOPIC, 0, &urdf)?;
         let line = crate::structure::LineStructure::of(info.scenario).map_err(|message| {
             OrchestratorError::Recording {
-                path: path.to_path_buf(),
+                path: path.clone(),
                 message,
             }
         })?;
         let (name, encoding, data) = crate::scene::ros2_string_schema();
-        recorder.add_channel(
+        self.add_channel(
             crate::structure::CATENARY_URDF_TOPIC,
             &name,
             &encoding,
             &data,
             "cdr",
         )?;
-        recorder.message(
+        self.message(
             crate::structure::CATENARY_URDF_TOPIC,
             0,
             &crate::scene::ros2_string(&line.urdf()),
         )?;
         for (topic, message) in TOPICS {
-            recorder.add_channel(topic, message, "protobuf", DESCRIPTOR_SET, "protobuf")?;
+            self.add_channel(topic, message, "protobuf", DESCRIPTOR_SET, "protobuf")?;
         }
         for (topic, name, encoding, data, message_encoding) in others {
-            recorder.add_channel(topic, &name, &encoding, &data, message_encoding)?;
+            self.add_channel(topic, &name, &encoding, &data, message_encoding)?;
         }
-        Ok(recorder)
+        Ok(())
     }
 
     fn add_channel(
@@ -497,6 +416,107 @@ pub fn inspect(path: &Path) -> Result<String, OrchestratorError> {
         s.push_str(&format!("  stopped reading at: {e}\n"));
     }
     Ok(s)
+}
+
+/// The MCAP writer: zstd chunks of CHUNK_BYTES, the library named.
+fn open_writer(file: File) -> Result<mcap::Writer<File>, mcap::McapError> {
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .chunk_size(Some(CHUNK_BYTES))
+        .profile("")
+        .library(format!(
+            "pac-cosim orchestrator {}",
+            env!("CARGO_PKG_VERSION")
+        ))
+        .create(file)
+}
+
+/// The metadata records: the scenario, the design, the build, the run's wall-clock start
+/// (returned, ns since the epoch).
+fn write_metadata(
+    writer: &mut mcap::Writer<File>,
+    info: &RecordingInfo<'_>,
+) -> Result<u64, mcap::McapError> {
+    let meta = |name: &str, pairs: &[(&str, String)]| mcap::records::Metadata {
+        name: name.to_string(),
+        metadata: pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.clone()))
+            .collect(),
+    };
+    writer.write_metadata(&meta(
+        "scenario",
+        &[("toml", info.scenario.to_toml_string())],
+    ))?;
+    writer.write_metadata(&meta("design", &[("json", info.design_json.clone())]))?;
+    writer.write_metadata(&meta(
+        "build",
+        &[
+            ("version", env!("CARGO_PKG_VERSION").to_string()),
+            ("git_commit", env!("PAC_GIT_COMMIT").to_string()),
+            (
+                "protocol_version",
+                protocol::wire::PROTOCOL_VERSION.to_string(),
+            ),
+            ("mode", info.mode.to_string()),
+            ("blas_kernel", design::blas_kernel()),
+        ],
+    ))?;
+    let started = now_ns();
+    writer.write_metadata(&meta(
+        "run",
+        &[
+            ("wall_clock_start_ns", started.to_string()),
+            ("wall_clock_start_utc", utc_stamp(started / 1_000_000_000)),
+        ],
+    ))?;
+    Ok(started)
+}
+
+/// The attachments: the scenario file as given, the stiffness map it names, the Foxglove
+/// layout.
+fn write_attachments(
+    writer: &mut mcap::Writer<File>,
+    info: &RecordingInfo<'_>,
+    started: u64,
+) -> Result<(), mcap::McapError> {
+    if let Ok(data) = std::fs::read(info.scenario_file) {
+        writer.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: started,
+            name: info
+                .scenario_file
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scenario.toml".into()),
+            media_type: "application/toml".into(),
+            data: data.into(),
+        })?;
+    }
+    if let (Some(name), Some(data)) = (
+        &info.scenario.catenary.map,
+        &info.scenario.catenary.map_data,
+    ) {
+        writer.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: name.clone(),
+            media_type: if name.ends_with(".csv") {
+                "text/csv".into()
+            } else {
+                "application/toml".into()
+            },
+            data: data.as_bytes().into(),
+        })?;
+    }
+    writer.attach(&mcap::Attachment {
+        log_time: 0,
+        create_time: 0,
+        name: "foxglove-layout.json".into(),
+        media_type: "application/json".into(),
+        data: FOXGLOVE_LAYOUT.as_bytes().into(),
+    })?;
+    Ok(())
 }
 
 #[cfg(test)]
