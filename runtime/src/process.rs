@@ -55,7 +55,9 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
 /// - a transport closed while it synchronised ("Error syncing transport with peer …: Transport
 ///   … is closed", `unicast::universal::transport`);
 /// - a departed peer's key-expression id reused by its successor ("Resource 7 remapped",
-///   `routing::dispatcher::resource`).
+///   `routing::dispatcher::resource`);
+/// - the admin space's link event for a transport that closed before the event was handled
+///   ("Unable to find transport for link event", `api::admin`; its errors stay visible).
 ///
 /// A participant's real failure reaches the user as an error of this program naming the role
 /// and step (a lost liveliness token, a step timeout), not through these logs; `RUST_LOG`
@@ -64,7 +66,7 @@ pub const DEFAULT_LOG_FILTER: &str = "warn,zenoh_transport::unicast::establishme
      zenoh::net::runtime::orchestrator=error,zenoh::net::protocol::gossip=off,\
      zenoh::net::protocol::network=off,zenoh::api::session=off,\
      zenoh_transport::unicast::universal::transport=off,\
-     zenoh::net::routing::dispatcher::resource=off";
+     zenoh::net::routing::dispatcher::resource=off,zenoh::api::admin=error";
 
 /// The exit of a participant binary: the error on stderr, prefixed with the role, and its code.
 pub fn finish(role: &str, result: Result<(), RuntimeError>) -> std::process::ExitCode {
