@@ -208,7 +208,8 @@ fn validate_en50318_prints_the_eight_figures_at_300_kmh() {
 /// FE line at 300 km/h against the passive pantograph through the same actuator, and the same
 /// method on the paper's lumped plant. Bounds: what the design is accepted on (README table:
 /// σ 0.84× passive raw and 0.83× filtered 0–20 Hz on the FE line, 0.63× on the paper plant; the
-/// issue's 0.7× is not reached on the FE line, and the README says why).
+/// issue's 0.7× is not reached on the FE line, and the README says why); Fm within the issue's
+/// 1 N of the target; the figure `--plot` draws.
 #[test]
 fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_plants() {
     let dir = tempfile::tempdir().unwrap();
@@ -225,6 +226,8 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
             "compare",
             "--json",
             "rows.json",
+            "--plot",
+            "figs",
             &scenarios[0],
             &scenarios[1],
         ],
@@ -245,6 +248,26 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
         // Within the declared range 0–300 N around the static uplift (120 N FE, 100 N paper).
         assert!(f(c, "actuation_deviation_max") < 180.0, "{row}");
         assert_eq!(f(p, "actuation_deviation_max"), 0.0, "{row}");
-        assert!((f(c, "mean") - f(c, "target")).abs() < 2.0, "{row}");
+        // On the two-stiffness plant over its whole periods of k(t) (the window's raw mean
+        // depends on where it cuts the period).
+        let fm = c["mean_whole_periods"].as_f64().unwrap_or(f(c, "mean"));
+        assert!((fm - f(c, "target")).abs() < 1.0, "{row}");
+        // The split at 12 Hz shares the variance out: σ² ≈ σ²(below) + σ²(from), up to the
+        // filter's overlap around the cut-off.
+        for (m, b) in [(c, &row["controlled_bands"]), (p, &row["passive_bands"])] {
+            let split = f(b, "std_below_split").hypot(f(b, "std_from_split"));
+            assert!((split / f(m, "std") - 1.0).abs() < 0.1, "{row}");
+        }
+        // The figure: a PNG of the declared size, one per scenario.
+        let name = row["scenario"].as_str().unwrap();
+        let png = fs::read(dir.path().join("figs").join(format!("{name}-compare.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");
+        let size = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().unwrap());
+        assert_eq!((size(16), size(20)), (1000, 560), "{name}");
     }
+    // A figure directory that cannot be made is refused by name, exit 2.
+    fs::write(dir.path().join("taken"), "").unwrap();
+    let bad = run(dir.path(), &["compare", "--plot", "taken", &scenarios[1]]);
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    assert!(text(&bad).contains("taken"), "{}", text(&bad));
 }

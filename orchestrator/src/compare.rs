@@ -2,7 +2,9 @@
 //! twice in-process, with its controller and with a passive pantograph (u held at the static
 //! uplift `target_force`), and the contact-force statistics go into one table: raw, and σ of
 //! the force filtered 0–20 Hz as EN 50318 evaluates it; with the actuator's use (the largest
-//! command off the static uplift, the time its command lies outside the force range).
+//! command off the static uplift, the time its command lies outside the force range). The
+//! JSON rows also split σ at [`SPLIT_HZ`] (what a frame actuator can reach and what it cannot),
+//! and `--plot` draws both contact forces over the evaluation window.
 
 use std::path::Path;
 
@@ -25,12 +27,49 @@ pub struct CompareRow {
     /// window), N: EN 50318's evaluation band.
     pub controlled_std_20hz: f64,
     pub passive_std_20hz: f64,
+    /// σ of the contact force below and from [`SPLIT_HZ`] (the force low-passed zero-phase at
+    /// SPLIT_HZ, and the rest), N, over the window.
+    pub controlled_bands: Bands,
+    pub passive_bands: Bands,
+    /// The evaluation window's samples, for the figure.
+    #[serde(skip)]
+    pub traces: Traces,
+}
+
+/// σ of the contact force on either side of [`SPLIT_HZ`], N.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Bands {
+    pub std_below_split: f64,
+    pub std_from_split: f64,
+}
+
+/// Position and contact force of both runs over the evaluation window.
+#[derive(Debug, Clone, Default)]
+pub struct Traces {
+    pub s: Vec<f64>,
+    pub controlled: Vec<f64>,
+    pub passive: Vec<f64>,
+    pub target_force: f64,
 }
 
 /// Cut-off of the EN 50318 evaluation filter, Hz.
 pub const FILTER_HZ: f64 = plant::fe::catenary_fe::validation::FILTER_HZ;
 
-fn summary(prepared: &Prepared, passive: bool) -> Result<(Summary, f64), OrchestratorError> {
+/// Where the JSON rows split σ, Hz: about the dropper-passing frequency at 250–300 km/h
+/// (droppers 6.5 m apart: 10.7–12.8 Hz), above the head–frame mode and the bandwidth of a
+/// lagged frame actuator behind the head suspension (README, "What it buys").
+pub const SPLIT_HZ: f64 = 12.0;
+
+/// One run's statistics and its evaluation window.
+struct Evaluated {
+    summary: Summary,
+    std_20hz: f64,
+    bands: Bands,
+    s: Vec<f64>,
+    y: Vec<f64>,
+}
+
+fn summary(prepared: &Prepared, passive: bool) -> Result<Evaluated, OrchestratorError> {
     let s = &prepared.scenario;
     let gains = prepared.gains;
     let mut engine = Engine::new(s, &gains)?;
@@ -39,21 +78,33 @@ fn summary(prepared: &Prepared, passive: bool) -> Result<(Summary, f64), Orchest
     }
     let mut b =
         SummaryBuilder::new(s).with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
-    let (mut t, mut y) = (Vec::new(), Vec::new());
+    let (mut t, mut position, mut y) = (Vec::new(), Vec::new(), Vec::new());
     engine.run(|sample| {
         b.add(sample);
         t.push(sample.t);
+        position.push(sample.s);
         y.push(sample.y);
     })?;
-    let h = s.simulation.step;
-    let filtered = plant::fe::catenary_fe::filter::lowpass_zero_phase(&y, FILTER_HZ, 1.0 / h);
-    let window: Vec<f64> = t
+    let fs = 1.0 / s.simulation.step;
+    let lowpass = plant::fe::catenary_fe::filter::lowpass_zero_phase;
+    // The whole run filtered, then the window (as EN 50318 evaluates).
+    let first = t
         .iter()
-        .zip(&filtered)
-        .filter(|(t, _)| **t >= s.simulation.evaluate_from - 1e-9)
-        .map(|(_, f)| *f)
-        .collect();
-    Ok((b.finish(), std_of(&window)))
+        .position(|t| *t >= s.simulation.evaluate_from - 1e-9)
+        .unwrap_or(t.len());
+    let filtered = lowpass(&y, FILTER_HZ, fs);
+    let below = lowpass(&y, SPLIT_HZ, fs);
+    let from: Vec<f64> = y.iter().zip(&below).map(|(y, b)| y - b).collect();
+    Ok(Evaluated {
+        summary: b.finish(),
+        std_20hz: std_of(&filtered[first..]),
+        bands: Bands {
+            std_below_split: std_of(&below[first..]),
+            std_from_split: std_of(&from[first..]),
+        },
+        s: position.split_off(first),
+        y: y.split_off(first),
+    })
 }
 
 /// Population standard deviation (NaN when empty).
@@ -89,16 +140,24 @@ pub fn compare(paths: &[&Path]) -> Result<Vec<CompareRow>, OrchestratorError> {
                 ),
                 _ => String::new(),
             };
-            let (controlled, controlled_std_20hz) = summary(&prepared, false)?;
-            let (passive, passive_std_20hz) = summary(&prepared, true)?;
+            let controlled = summary(&prepared, false)?;
+            let passive = summary(&prepared, true)?;
             Ok(CompareRow {
                 scenario: crate::scenario_name(path),
                 fidelity: format!("{model}, {contact}"),
                 speed,
-                controlled,
-                passive,
-                controlled_std_20hz,
-                passive_std_20hz,
+                controlled_std_20hz: controlled.std_20hz,
+                passive_std_20hz: passive.std_20hz,
+                controlled_bands: controlled.bands,
+                passive_bands: passive.bands,
+                traces: Traces {
+                    s: controlled.s,
+                    controlled: controlled.y,
+                    passive: passive.y,
+                    target_force: s.controller.target_force,
+                },
+                controlled: controlled.summary,
+                passive: passive.summary,
             })
         })
         .collect()

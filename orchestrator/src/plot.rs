@@ -170,3 +170,80 @@ fn draw(
     root.present()?;
     Ok(())
 }
+
+/// `orchestrator compare --plot`: the contact force of the controlled and the passive
+/// pantograph over the evaluation window against the position along the line, into
+/// `dir/<scenario>-compare.png`. Returns the file written.
+pub fn write_comparison(
+    row: &crate::compare::CompareRow,
+    dir: &Path,
+) -> Result<PathBuf, OrchestratorError> {
+    std::fs::create_dir_all(dir).map_err(|source| OrchestratorError::Output {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let path = dir.join(format!("{}-compare.png", row.scenario));
+    draw_comparison(&path, row).map_err(|e| OrchestratorError::Plot {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    Ok(path)
+}
+
+fn draw_comparison(
+    path: &Path,
+    row: &crate::compare::CompareRow,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let tr = &row.traces;
+    let (Some(&s0), Some(&s1)) = (tr.s.first(), tr.s.last()) else {
+        return Err("the evaluation window holds no sample".into());
+    };
+    let s1 = s1.max(s0 + f64::EPSILON);
+    let all = tr.controlled.iter().chain(&tr.passive).copied();
+    let lo = all.clone().fold(tr.target_force, f64::min).min(0.0);
+    let hi = all.fold(tr.target_force, f64::max);
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let caption = format!(
+        "{} ({}): contact force, σ {:.1} N controlled, {:.1} N passive",
+        row.scenario, row.speed, row.controlled.std, row.passive.std
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(s0..s1, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("position along the line s (m)")
+        .y_desc("contact force (N)")
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let line = |v: &[f64]| tr.s.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+    let grey = RGBColor(150, 150, 150);
+    chart
+        .draw_series(LineSeries::new(line(&tr.passive), grey.stroke_width(2)))?
+        .label("passive (u held at the static uplift)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(2)));
+    chart
+        .draw_series(LineSeries::new(line(&tr.controlled), BLUE.stroke_width(2)))?
+        .label("controlled")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    chart
+        .draw_series(LineSeries::new(
+            vec![(s0, tr.target_force), (s1, tr.target_force)],
+            BLACK.stroke_width(1),
+        ))?
+        .label(format!("target {} N", tr.target_force))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

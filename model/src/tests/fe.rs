@@ -685,3 +685,41 @@ fn the_observer_stays_bounded_on_the_moving_fe_line_where_y_is_not_k_x1() {
         }
     }
 }
+
+/// Data: every shipped scenario on the finite-element line. Reference: EN 50318's window, the
+/// catenary file's `evaluated_spans` (the middle spans 5–6 of the reference line): the run ends
+/// where the last evaluated span ends and the statistics start where the first one starts, at
+/// the scenario's own speed (a scenario copied to another speed must have its duration and
+/// `evaluate_from` recomputed). Tolerance: the travel of one step.
+#[test]
+fn every_shipped_fe_scenario_ends_with_the_evaluated_spans_and_evaluates_only_them() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).expect("scenarios") {
+        let path = entry.expect("entry").path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let s = Scenario::load(&path).expect("shipped scenario loads");
+        if s.catenary.model != protocol::scenario::CatenaryModel::FiniteElement {
+            continue;
+        }
+        let p = params(&s).expect("params");
+        let g = &p.geometry;
+        let [first, last] = [g.evaluated_spans[0], g.evaluated_spans[1]];
+        let (from, to) = ((first - 1) as f64 * g.span_length, last as f64 * g.span_length);
+        let motion = crate::build::motion(&s).expect("motion");
+        let h = s.simulation.step;
+        let tol = motion.speed(s.simulation.duration) * h;
+        let end = motion.position(s.simulation.duration);
+        let start = motion.position(s.simulation.evaluate_from);
+        assert!(
+            (end - to).abs() <= tol && (start - from).abs() <= tol,
+            "{}: runs to s = {end} m and evaluates from s = {start} m; EN 50318's window is \
+             {from}–{to} m",
+            path.display()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} FE scenarios");
+}
