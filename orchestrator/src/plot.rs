@@ -221,7 +221,12 @@ fn draw_comparison(
         .y_desc("contact force (N)")
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let line = |v: &[f64]| tr.s.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+    let line = |v: &[f64]| {
+        tr.s.iter()
+            .copied()
+            .zip(v.iter().copied())
+            .collect::<Vec<_>>()
+    };
     let grey = RGBColor(150, 150, 150);
     chart
         .draw_series(LineSeries::new(line(&tr.passive), grey.stroke_width(2)))?

@@ -707,7 +707,10 @@ fn every_shipped_fe_scenario_ends_with_the_evaluated_spans_and_evaluates_only_th
         let p = params(&s).expect("params");
         let g = &p.geometry;
         let [first, last] = [g.evaluated_spans[0], g.evaluated_spans[1]];
-        let (from, to) = ((first - 1) as f64 * g.span_length, last as f64 * g.span_length);
+        let (from, to) = (
+            (first - 1) as f64 * g.span_length,
+            last as f64 * g.span_length,
+        );
         let motion = crate::build::motion(&s).expect("motion");
         let h = s.simulation.step;
         let tol = motion.speed(s.simulation.duration) * h;
