@@ -46,6 +46,7 @@ pub mod hht;
 pub mod model;
 pub mod pantograph;
 pub mod params;
+pub mod receptance;
 pub mod solver;
 pub mod statics;
 pub mod system;

@@ -271,6 +271,49 @@ fn the_catenary_aware_design_is_verified_and_reproducible_bit_for_bit() {
     ));
 }
 
+/// Data: the FE line of the shipped FE scenario, linearised at rest under the 120 N uplift,
+/// its driving-point dynamic stiffness D(ω) at a support, a quarter span and mid-span of span
+/// 5 (`catenary_fe::receptance`, checked against a string's closed form and against the time
+/// integration); the design's reduced wire model (static k, the contact wire's wave impedance
+/// as a damper). Reference: the geometric mean of |D| over each octave. Tolerance, stated and
+/// measured: from 1 to 20 Hz the reduced model's level is within a factor 3 of the FE line's
+/// (FE/reduced measured 0.37–2.03); at 0.5–1 Hz the standing waves of the whole line make it
+/// up to 3.5× softer than the reduced model (measured 0.29–0.71), asserted within 0.2–2.2.
+/// The level only: the FE line's resonances swing |D| by 100× inside an octave.
+#[test]
+fn the_reduced_wire_model_has_the_fe_lines_dynamic_stiffness_level_octave_by_octave() {
+    let s = fe_active();
+    let wire = crate::catenary_aware::WireModel::of(&s).unwrap();
+    let levels = crate::receptance::against_fe(&s, &wire).unwrap();
+    assert_eq!(levels.len(), 3 * crate::receptance::BANDS.len());
+    for l in &levels {
+        println!(
+            "s {:5.1} m, {:4.1}-{:4.1} Hz: FE {:8.0} N/m, reduced {:8.0} N/m, ratio {:.2}",
+            l.position,
+            l.from_hz,
+            l.to_hz,
+            l.fe,
+            l.reduced,
+            l.ratio()
+        );
+        let r = l.ratio();
+        if l.from_hz >= 1.0 {
+            assert!((1.0 / 3.0..3.0).contains(&r), "{l:?}");
+        } else {
+            assert!((0.2..2.2).contains(&r), "{l:?}");
+        }
+    }
+    // The massless spring (the lumped plants' catenary) misses the FE line's level above a few
+    // hertz by far more: the comparison can tell the models apart.
+    let spring = crate::catenary_aware::WireModel::spring();
+    let worst = crate::receptance::against_fe(&s, &spring)
+        .unwrap()
+        .iter()
+        .map(|l| l.ratio())
+        .fold(0.0, f64::max);
+    assert!(worst > 10.0, "{worst}");
+}
+
 #[test]
 fn an_unreachable_pole_region_is_reported_as_infeasible_naming_the_keys() {
     let mut s = fe_active();

@@ -412,14 +412,42 @@ fn frequency_response_fe_against_lumped_at_mid_span() {
     let (t_cw, rho) = (p.contact_wire.tension, p.contact_wire.mass_per_length);
     let z_wave = 2.0 * (t_cw * rho).sqrt();
     let k0 = line(&s).expect("line").stiffness.stiffness(150.0);
-    println!("f Hz | FE |y/u| ∠° | lumped |y/u| ∠° | FE λ/uplift N/m ∠° | ω·2√(Tρ) N/m");
-    for f in [0.5, 1.0, 2.0, 5.0, 10.0, 20.0] {
+    let freqs = [0.5, 1.0, 2.0, 5.0, 10.0, 20.0];
+    let model = catenary_fe::CatenaryModel::build(&p).expect("model");
+    let linear = catenary_fe::receptance::point_dynamic_stiffness(&model, 150.0, 120.0, &freqs)
+        .expect("receptance");
+    println!(
+        "f Hz | FE |y/u| ∠° | lumped |y/u| ∠° | FE λ/uplift N/m ∠° | linearised N/m ∠° | ω·2√(Tρ) N/m"
+    );
+    for (&f, d) in freqs.iter().zip(&linear) {
         let [fe, lumped, wire] = frequency_point(&s, f, 5.0);
         let wave = 2.0 * std::f64::consts::PI * f * z_wave;
         println!(
-            "{f:5.1} | {:.3} {:7.1} | {:.3} {:7.1} | {:8.0} {:6.1} | {wave:6.0}",
-            fe.0, fe.1, lumped.0, lumped.1, wire.0, wire.1
+            "{f:5.1} | {:.3} {:7.1} | {:.3} {:7.1} | {:8.0} {:6.1} | {:8.0} {:6.1} | {wave:6.0}",
+            fe.0,
+            fe.1,
+            lumped.0,
+            lumped.1,
+            wire.0,
+            wire.1,
+            d.norm(),
+            d.arg().to_degrees()
         );
+        // The linearised dynamic stiffness (catenary_fe::receptance, frequency domain) is the
+        // time integration's λ/uplift where |D| is smooth in f: 0.5, 10 and 20 Hz, 12 % and 5°
+        // (measured 0.1 %, 6 %, 10 %; HHT's numerical damping grows with f). At 1–5 Hz |D|
+        // swings 100× between standing-wave resonances 0.1 Hz apart, and a 3 s sine fit of a
+        // lightly damped line is not yet in steady state there.
+        if [0.5, 10.0, 20.0].contains(&f) {
+            assert!(
+                (wire.0 / d.norm() - 1.0).abs() < 0.12,
+                "{f} Hz: {wire:?} vs {d}"
+            );
+            assert!(
+                (wire.1 - d.arg().to_degrees()).abs() < 5.0,
+                "{f} Hz: {wire:?} vs {d}"
+            );
+        }
         if f == 0.5 {
             assert!((fe.0 / lumped.0 - 1.0).abs() < 0.1, "{fe:?} {lumped:?}");
             assert!((fe.1 - lumped.1).abs() < 10.0, "{fe:?} {lumped:?}");

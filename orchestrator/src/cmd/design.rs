@@ -19,6 +19,18 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     })?;
     let report = design::DesignReport::new(&scenario.display().to_string(), &loaded, &solved);
     print!("{}", report.to_text());
+    if let Some(robust) = &solved.controller.robust {
+        if loaded.catenary.model == protocol::scenario::CatenaryModel::FiniteElement {
+            let levels =
+                design::receptance::against_fe(&loaded, &robust.wire).map_err(|source| {
+                    OrchestratorError::Design {
+                        scenario: scenario.clone(),
+                        source: Box::new(source),
+                    }
+                })?;
+            print!("{}", design::receptance::to_text(&robust.wire, &levels));
+        }
+    }
     let prepared = orchestrator::Prepared::solved(&scenario, loaded, solved);
     let certificate = orchestrator::sampled::certificate(
         &prepared.path,
