@@ -260,7 +260,12 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
         }
         // The figure: a PNG of the declared size, one per scenario.
         let name = row["scenario"].as_str().unwrap();
-        let png = fs::read(dir.path().join("figs").join(format!("{name}-compare.png"))).unwrap();
+        let png = fs::read(
+            dir.path()
+                .join("figs")
+                .join(format!("{name}-300kmh-compare.png")),
+        )
+        .unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");
         let size = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().unwrap());
         assert_eq!((size(16), size(20)), (1000, 560), "{name}");
@@ -270,4 +275,7 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
     let bad = run(dir.path(), &["compare", "--plot", "taken", &scenarios[1]]);
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
     assert!(text(&bad).contains("taken"), "{}", text(&bad));
+    let bad = run(dir.path(), &["compare", "--speeds", "300:250:5", &scenarios[1]]);
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    assert!(text(&bad).contains("--speeds"), "{}", text(&bad));
 }

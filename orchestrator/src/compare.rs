@@ -13,7 +13,8 @@ use serde::Serialize;
 
 use crate::engine::Engine;
 use crate::summary::{Summary, SummaryBuilder};
-use crate::{prepare, OrchestratorError, Prepared};
+use crate::{OrchestratorError, Prepared};
+use protocol::Scenario;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct CompareRow {
@@ -114,53 +115,115 @@ fn std_of(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt()
 }
 
-pub fn compare(paths: &[&Path]) -> Result<Vec<CompareRow>, OrchestratorError> {
-    paths
-        .iter()
-        .map(|path| {
-            let prepared = prepare(path)?;
-            let s = &prepared.scenario;
-            let model = match s.catenary.model {
-                CatenaryModel::TwoStiffness => "two-stiffness",
-                CatenaryModel::SpatialMap => "spatial map",
-                CatenaryModel::FiniteElement => "finite element",
-            };
-            let contact = match (s.catenary.model, s.catenary.contact) {
-                // Its penalty contact is always unilateral, whatever the (refused) key says.
-                (CatenaryModel::FiniteElement, _) => "unilateral",
-                (_, ContactModel::Bilateral) => "bilateral",
-                (_, ContactModel::Unilateral) => "unilateral",
-            };
-            let speed = match (s.train.speed_kmh, &s.train.speed_points) {
-                (Some(v), _) => format!("{v} km/h"),
-                (None, Some(p)) => format!(
-                    "{}–{} km/h",
-                    p.first().map_or(0.0, |x| x[1]),
-                    p.last().map_or(0.0, |x| x[1])
-                ),
-                _ => String::new(),
-            };
-            let controlled = summary(&prepared, false)?;
-            let passive = summary(&prepared, true)?;
-            Ok(CompareRow {
-                scenario: crate::scenario_name(path),
-                fidelity: format!("{model}, {contact}"),
-                speed,
-                controlled_std_20hz: controlled.std_20hz,
-                passive_std_20hz: passive.std_20hz,
-                controlled_bands: controlled.bands,
-                passive_bands: passive.bands,
-                traces: Traces {
-                    s: controlled.s,
-                    controlled: controlled.y,
-                    passive: passive.y,
-                    target_force: s.controller.target_force,
-                },
-                controlled: controlled.summary,
-                passive: passive.summary,
-            })
-        })
-        .collect()
+/// The scenario at the constant speed `kmh` over the same stretch of line: it starts, starts
+/// evaluating and ends at the same positions as the original (so an FE scenario keeps EN 50318's
+/// spans), with duration and `evaluate_from` recomputed for the speed (whole steps). Only for a
+/// scenario of constant speed: a profile's speeds are its point.
+pub fn at_speed(s: &Scenario, path: &Path, kmh: f64) -> Result<Scenario, OrchestratorError> {
+    let usage = |message: String| OrchestratorError::Usage { message };
+    if !(kmh > 0.0 && kmh.is_finite()) {
+        return Err(usage(format!("--speeds: {kmh} km/h: need a speed > 0")));
+    }
+    let motion = plant::build::motion(s).map_err(|m| usage(format!("{}: {m}", path.display())))?;
+    let single_point = s.train.speed_points.as_ref().is_some_and(|p| p.len() == 1);
+    if s.train.speed_kmh.is_none() && !single_point {
+        return Err(usage(format!(
+            "{}: --speeds needs a scenario of constant speed (train.speed_kmh, or one point in \
+             train.speed_points); this one has a speed profile",
+            path.display()
+        )));
+    }
+    let sim = &s.simulation;
+    let (start, end) = (motion.position(0.0), motion.position(sim.duration));
+    let evaluated = motion.position(sim.evaluate_from);
+    let v = kmh / 3.6;
+    let steps = |distance: f64, round: fn(f64) -> f64| round(distance / v / sim.step) * sim.step;
+    let mut out = s.clone();
+    match &mut out.train.speed_points {
+        Some(points) if s.train.speed_kmh.is_none() => points[0][1] = kmh,
+        _ => out.train.speed_kmh = Some(kmh),
+    }
+    out.simulation.duration = steps(end - start, f64::round);
+    out.simulation.evaluate_from = steps(evaluated - start, f64::ceil).min(out.simulation.duration);
+    out.validate(path)?;
+    Ok(out)
+}
+
+/// Every scenario, at its own speed or (`speeds`) at each of those speeds over the same
+/// stretch of line ([`at_speed`]).
+pub fn compare(
+    paths: &[&Path],
+    speeds: Option<&[f64]>,
+) -> Result<Vec<CompareRow>, OrchestratorError> {
+    let mut rows = Vec::new();
+    for path in paths {
+        let scenario = Scenario::load(path)?;
+        let variants = match speeds {
+            None => vec![scenario],
+            Some(speeds) => speeds
+                .iter()
+                .map(|&v| at_speed(&scenario, path, v))
+                .collect::<Result<_, _>>()?,
+        };
+        for s in variants {
+            let design = design::design(&s).map_err(|source| OrchestratorError::Design {
+                scenario: path.to_path_buf(),
+                source: Box::new(source),
+            })?;
+            rows.push(row(path, &Prepared::solved(path, s, design))?);
+        }
+    }
+    Ok(rows)
+}
+
+/// One scenario, controlled and passive.
+fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError> {
+    let s = &prepared.scenario;
+    let model = match s.catenary.model {
+        CatenaryModel::TwoStiffness => "two-stiffness",
+        CatenaryModel::SpatialMap => "spatial map",
+        CatenaryModel::FiniteElement => "finite element",
+    };
+    let contact = match (s.catenary.model, s.catenary.contact) {
+        // Its penalty contact is always unilateral, whatever the (refused) key says.
+        (CatenaryModel::FiniteElement, _) => "unilateral",
+        (_, ContactModel::Bilateral) => "bilateral",
+        (_, ContactModel::Unilateral) => "unilateral",
+    };
+    let speed = match (s.train.speed_kmh, &s.train.speed_points) {
+        (Some(v), _) => format!("{v} km/h"),
+        (None, Some(p)) => {
+            let (first, last) = (
+                p.first().map_or(0.0, |x| x[1]),
+                p.last().map_or(0.0, |x| x[1]),
+            );
+            if first == last {
+                format!("{first} km/h")
+            } else {
+                format!("{first}–{last} km/h")
+            }
+        }
+        _ => String::new(),
+    };
+    let controlled = summary(prepared, false)?;
+    let passive = summary(prepared, true)?;
+    Ok(CompareRow {
+        scenario: crate::scenario_name(path),
+        fidelity: format!("{model}, {contact}"),
+        speed,
+        controlled_std_20hz: controlled.std_20hz,
+        passive_std_20hz: passive.std_20hz,
+        controlled_bands: controlled.bands,
+        passive_bands: passive.bands,
+        traces: Traces {
+            s: controlled.s,
+            controlled: controlled.y,
+            passive: passive.y,
+            target_force: s.controller.target_force,
+        },
+        controlled: controlled.summary,
+        passive: passive.summary,
+    })
 }
 
 /// The rows as a Markdown table (what the README shows).

@@ -114,6 +114,9 @@ pub enum OrchestratorError {
     Exists { path: PathBuf },
     #[error("{subject}: {message}")]
     Certificate { subject: String, message: String },
+    /// A command-line value outside what it allows (the message names the option).
+    #[error("{message}")]
+    Usage { message: String },
 }
 
 impl OrchestratorError {

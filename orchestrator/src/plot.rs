@@ -173,7 +173,8 @@ fn draw(
 
 /// `orchestrator compare --plot`: the contact force of the controlled and the passive
 /// pantograph over the evaluation window against the position along the line, into
-/// `dir/<scenario>-compare.png`. Returns the file written.
+/// `dir/<scenario>-<speed>-compare.png` (e.g. `fe-active-300kmh-300kmh-compare.png`: the
+/// scenario at its speed, or at each of `compare --speeds`). Returns the file written.
 pub fn write_comparison(
     row: &crate::compare::CompareRow,
     dir: &Path,
@@ -182,7 +183,13 @@ pub fn write_comparison(
         path: dir.to_path_buf(),
         source,
     })?;
-    let path = dir.join(format!("{}-compare.png", row.scenario));
+    let speed: String = row
+        .speed
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric() || *c == '.' || *c == '–')
+        .map(|c| if c == '–' { '-' } else { c })
+        .collect();
+    let path = dir.join(format!("{}-{speed}-compare.png", row.scenario));
     draw_comparison(&path, row).map_err(|e| OrchestratorError::Plot {
         path: path.clone(),
         message: e.to_string(),

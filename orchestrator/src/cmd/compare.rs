@@ -15,6 +15,11 @@ pub struct Args {
     /// window into DIR/<scenario>-compare.png.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// Run each scenario at these constant speeds instead of its own, km/h (`250:300:5` or
+    /// `260,290`), over the same stretch of line: the same start, evaluation start and end
+    /// positions, so an FE scenario keeps EN 50318's spans at every speed.
+    #[arg(long, value_name = "KMH")]
+    pub speeds: Option<String>,
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
@@ -22,9 +27,14 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         scenarios,
         json,
         plot,
+        speeds,
     } = args;
     let paths: Vec<&Path> = scenarios.iter().map(PathBuf::as_path).collect();
-    let rows = orchestrator::compare::compare(&paths)?;
+    let speeds = speeds
+        .map(|text| orchestrator::sweep::parse_grid(&text, "speeds"))
+        .transpose()
+        .map_err(|message| OrchestratorError::Usage { message })?;
+    let rows = orchestrator::compare::compare(&paths, speeds.as_deref())?;
     print!("{}", orchestrator::compare::table(&rows));
     write_json(json.as_deref(), &rows)?;
     if let Some(dir) = plot {

@@ -32,11 +32,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         zenoh,
     } = args;
     let prepared = orchestrator::prepare(&scenario)?;
-    let grid_error = |message: String| OrchestratorError::Csv {
-        path: scenario.clone(),
-        line: 0,
-        message,
-    };
+    let grid_error = |message: String| OrchestratorError::Usage { message };
     let speeds = sweep::parse_grid(&speeds, "speeds").map_err(grid_error)?;
     let gammas = match gammas {
         Some(g) => sweep::parse_grid(&g, "gammas").map_err(grid_error)?,

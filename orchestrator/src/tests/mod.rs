@@ -130,3 +130,36 @@ fn the_run_is_deterministic() {
     let (_, b) = run(&s);
     assert_eq!(a, b);
 }
+
+fn shipped(name: &str) -> (std::path::PathBuf, Scenario) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name);
+    let s = Scenario::load(&path).unwrap();
+    (path, s)
+}
+
+/// `compare --speeds`: the 300 km/h FE scenario moved to 250 km/h over the same stretch of
+/// line is the shipped 250 km/h scenario (same start, EN 50318 window and end; duration and
+/// evaluate_from for the speed), and a scenario at its own speed is itself. The paper scenario
+/// (speed_kmh) keeps its stretch of line too; a speed profile is refused.
+#[test]
+fn a_scenario_at_another_speed_covers_the_same_stretch_of_line() {
+    let (p300, s300) = shipped("fe-active-300kmh.toml");
+    let (_, s250) = shipped("fe-active-250kmh.toml");
+    assert_eq!(crate::compare::at_speed(&s300, &p300, 300.0).unwrap(), s300);
+    assert_eq!(crate::compare::at_speed(&s300, &p300, 250.0).unwrap(), s250);
+    let (pp, paper) = shipped("paper.toml");
+    let slow = crate::compare::at_speed(&paper, &pp, 150.0).unwrap();
+    assert_eq!(slow.train.speed_kmh, Some(150.0));
+    assert_eq!(slow.simulation.duration, 2.0 * paper.simulation.duration);
+    assert_eq!(
+        slow.simulation.evaluate_from,
+        2.0 * paper.simulation.evaluate_from
+    );
+    let (pr, ramp) = shipped("spatial-speed-ramp.toml");
+    let e = crate::compare::at_speed(&ramp, &pr, 250.0).unwrap_err();
+    assert!(e.to_string().contains("constant speed"), "{e}");
+    assert_eq!(e.exit_code(), 2);
+    assert!(crate::compare::at_speed(&paper, &pp, 0.0).is_err());
+}
