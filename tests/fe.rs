@@ -275,7 +275,10 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
     let bad = run(dir.path(), &["compare", "--plot", "taken", &scenarios[1]]);
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
     assert!(text(&bad).contains("taken"), "{}", text(&bad));
-    let bad = run(dir.path(), &["compare", "--speeds", "300:250:5", &scenarios[1]]);
+    let bad = run(
+        dir.path(),
+        &["compare", "--speeds", "300:250:5", &scenarios[1]],
+    );
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
     assert!(text(&bad).contains("--speeds"), "{}", text(&bad));
 }

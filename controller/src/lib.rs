@@ -17,7 +17,7 @@ use protocol::lifecycle::LifecycleState;
 use protocol::signals::{ControllerInput, ControllerOutput};
 use protocol::{Actuator, CoSimulation, ControllerGains, Scenario, Snapshot, StepError};
 
-pub mod wire;
+pub mod host;
 
 const NAME: &str = "controller";
 

@@ -34,7 +34,7 @@ fn main() -> ExitCode {
     runtime::configure_process();
     let cli = Cli::parse();
     match cli.command {
-        None => runtime::finish("controller", controller::wire::run(&cli.zenoh)),
+        None => runtime::finish("controller", controller::host::run(&cli.zenoh)),
         Some(Command::Serve { zenoh }) => runtime::finish(
             "controller",
             runtime::serve(&zenoh, protocol::wire::Role::Controller),

@@ -28,7 +28,7 @@ use protocol::scenario::Sensor;
 use protocol::signals::{ObserverInput, Readings};
 use protocol::{Actuator, CoSimulation, ObserverGains, Scenario, Snapshot, StepError};
 
-pub mod wire;
+pub mod host;
 
 const NAME: &str = "observer";
 

@@ -34,7 +34,7 @@ fn main() -> ExitCode {
     runtime::configure_process();
     let cli = Cli::parse();
     match cli.command {
-        None => runtime::finish("observer", observer::wire::run(&cli.zenoh)),
+        None => runtime::finish("observer", observer::host::run(&cli.zenoh)),
         Some(Command::Serve { zenoh }) => runtime::finish(
             "observer",
             runtime::serve(&zenoh, protocol::wire::Role::Observer),

@@ -8,7 +8,7 @@ pub use plant_model::{
     Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
 };
 
-pub mod wire;
+pub mod host;
 
 /// The FMI unit of `plant-model`, with the archive writer and the external-FMU host.
 pub mod fmi {

@@ -115,10 +115,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let Some(command) = cli.command else {
         let hosted = match cli.fmu {
-            Some(path) => plant::wire::Hosted::fmu(path),
-            None => plant::wire::Hosted::Native,
+            Some(path) => plant::host::Hosted::fmu(path),
+            None => plant::host::Hosted::Native,
         };
-        return runtime::finish("plant", plant::wire::run_hosting(&cli.zenoh, &hosted));
+        return runtime::finish("plant", plant::host::run_hosting(&cli.zenoh, &hosted));
     };
     if let Command::Serve { zenoh } = &command {
         return runtime::finish("plant", runtime::serve(zenoh, protocol::wire::Role::Plant));

@@ -1,9 +1,9 @@
 //! The co-simulation step, declared once: which outputs each role needs at communication
 //! point k (of which role, of which step), who consumes its own, and what its inputs are made
-//! of. The in-process engine (`orchestrator/src/engine.rs`) and the three participant hosts
-//! (`plant/src/wire.rs`, `observer/src/wire.rs`, `controller/src/wire.rs`) take their
-//! subscriptions, their Ready waits and their input assembly from here, so the step they run is
-//! the same by construction; the byte-identity tests still prove it.
+//! of. The in-process engine (`orchestrator/src/engine.rs`) and the participant host
+//! (`runtime/src/host.rs`, around the plant's, observer's and controller's units) take their
+//! subscriptions, their Ready waits, their waits and their input assembly from here, so the
+//! step they run is the same by construction; the byte-identity tests still prove it.
 //!
 //! At point k every role first publishes its outputs at t_k, in [`ORDER`] (each one's inputs
 //! of step k are published earlier in that order), then steps from t_k to t_k+1 holding its
@@ -106,6 +106,22 @@ pub fn exists_at(n: &Need, k: u64, start: u64) -> bool {
     k >= start + n.lag
 }
 
+/// A need as the host names it in a timeout ("the controller's u_k-1"): the source's output
+/// symbol (y, zhat, u) with its step.
+pub fn describe(n: &Need) -> String {
+    let symbol = match n.from {
+        Role::Plant => "y",
+        Role::Observer => "zhat",
+        Role::Controller => "u",
+        Role::Orchestrator | Role::Unspecified => "output",
+    };
+    let step = match n.lag {
+        0 => "k".to_string(),
+        lag => format!("k-{lag}"),
+    };
+    format!("the {}'s {symbol}_{step}", n.from.name())
+}
+
 /// The observer's inputs at point k, from the plant's outputs of k and the actuation held over
 /// [t_k−1, t_k): the force the sensors measure (the true force without a force sensor), the
 /// stiffness, the readings.
@@ -179,6 +195,26 @@ mod tests {
             }
         }
         assert_eq!(ORDER.len(), STEP.len());
+    }
+
+    /// The names the hosts' timeouts give (the fault tests read them).
+    #[test]
+    fn needs_are_named_by_their_source_symbol_and_step() {
+        let names: Vec<String> = STEP
+            .iter()
+            .flat_map(|s| s.before_outputs.iter().chain(s.before_step))
+            .map(describe)
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "the controller's u_k",
+                "the plant's y_k",
+                "the controller's u_k-1",
+                "the observer's zhat_k",
+                "the plant's y_k"
+            ]
+        );
     }
 
     #[test]

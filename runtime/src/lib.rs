@@ -16,6 +16,7 @@ mod args;
 mod envelope;
 mod error;
 mod handshake;
+pub mod host;
 pub mod process;
 pub mod ring;
 pub mod service;

@@ -1,7 +1,7 @@
-//! The plant as a Zenoh participant: a thin host around an FMI co-simulation unit (the native
-//! [`PlantUnit`], whose steps are the in-process engine's `Plant` steps, or an external FMU),
-//! fed by the controller's messages. Per step k: publish the outputs at t_k, wait for u_k,
-//! advance.
+//! The plant as a Zenoh participant: an FMI co-simulation unit (the native [`PlantUnit`],
+//! whose steps are the in-process engine's `Plant` steps, or an external FMU) in the runtime's
+//! host (`runtime::host::step_to_end`). Per step k: publish the outputs at t_k, wait for u_k
+//! (the schedule's need before the plant's step), advance.
 //!
 //! A run that checkpoints or resumes hosts the native [`Plant`] itself instead of its FMI unit:
 //! the host needs the complete state, and [`FmiUnit`] has no get/set state (the native plant's
@@ -9,9 +9,9 @@
 
 use std::path::PathBuf;
 
-use protocol::schedule;
-use protocol::wire::{self, keys, pb, Role};
+use protocol::wire::{self, pb, Role};
 use protocol::{CoSimulation, Scenario, Snapshot};
+use runtime::host::{Fault, HostedUnit, Received};
 use runtime::{Link, RuntimeError, ZenohArgs};
 
 use crate::fmi::{FmiUnit, PlantUnit};
@@ -203,7 +203,7 @@ pub fn run_hosting(args: &ZenohArgs, hosted: &Hosted) -> Result<(), RuntimeError
             "[actuator] and [sensors] need the native plant: a hosted FMU outputs only y and the state",
         ));
     }
-    let mut unit = if stateful || instrumented {
+    let unit = if stateful || instrumented {
         Stepped::Native(native_stateful(&inst).map_err(|e| link.refuse(&e.to_string()))?)
     } else {
         // `--fmu` wins over the scenario's `plant.fmu`.
@@ -222,31 +222,22 @@ pub fn run_hosting(args: &ZenohArgs, hosted: &Hosted) -> Result<(), RuntimeError
             .map_err(|e| runtime_error(e, None))?;
         Stepped::Fmi(unit, b)
     };
-    let run = link.run_id().to_string();
-    let (input, output) = (
-        keys::output(&run, Role::Controller),
-        keys::output(&run, Role::Plant),
-    );
-    // The schedule: the plant needs only u_k, before its step.
-    for from in schedule::inputs_of(Role::Plant) {
-        link.subscribe(&keys::output(&run, from))?;
-    }
-    let consumers = schedule::stage(Role::Plant).map_or(&[][..], |s| s.consumers);
-    link.ready(consumers)?;
-    link.wait_start()?;
-    link.declare_token(&keys::started(&run))?;
-    let mut o = [0.0; 7];
-    for k in inst.start_step()..=n {
-        link.step_reached(k);
-        let t = k as f64 * h;
-        let (measurement, actuator_force) = match unit.outputs(&mut o) {
-            Ok(extra) => extra,
-            Err(e) => {
-                link.report_failure(k, &e.to_string());
-                return Err(runtime_error(e, Some(k)));
-            }
-        };
-        let message = pb::PlantOutput {
+    runtime::host::step_to_end(link, &inst, &mut PlantHost { unit, steps: n, h })
+}
+
+/// The hosted plant, the run's last step (which its terminate errors name) and the step size.
+struct PlantHost {
+    unit: Stepped,
+    steps: u64,
+    h: f64,
+}
+
+impl HostedUnit for PlantHost {
+    fn output(&mut self, k: u64, t: f64, _received: &Received) -> Result<Vec<u8>, Fault> {
+        let mut o = [0.0; 7];
+        let (measurement, actuator_force) =
+            self.unit.outputs(&mut o).map_err(|e| unit_fault(e, k))?;
+        Ok(wire::encode(&pb::PlantOutput {
             step: k,
             t,
             position: o[0],
@@ -255,29 +246,34 @@ pub fn run_hosting(args: &ZenohArgs, hosted: &Hosted) -> Result<(), RuntimeError
             state: o[3..].to_vec(),
             measurement,
             actuator_force,
-        };
-        link.put(&output, wire::encode(&message))?;
-        if k == n {
-            break;
-        }
-        if let (true, Stepped::Native(plant)) =
-            (wire::is_checkpoint(inst.checkpoint_every, k, n), &unit)
-        {
-            link.publish_checkpoint(k, &plant.get_state())?;
-        }
-        let c: pb::ControllerOutput = link.next_step(
-            &input,
-            "the controller's u_k",
-            k,
-            |m: &pb::ControllerOutput| m.step,
-        )?;
-        if let Err(e) = unit.step(k, t, h, c.actuation) {
-            link.report_failure(k, &e.to_string());
-            return Err(runtime_error(e, Some(k)));
+        }))
+    }
+
+    fn step(&mut self, k: u64, t: f64, received: &Received) -> Result<(), Fault> {
+        let u = received.controller()?.actuation;
+        self.unit
+            .step(k, t, self.h, u)
+            .map_err(|e| unit_fault(e, k))
+    }
+
+    fn checkpoint(&self) -> Option<Vec<f64>> {
+        match &self.unit {
+            Stepped::Native(plant) => Some(plant.get_state()),
+            Stepped::Fmi(..) => None,
         }
     }
-    link.wait_terminate()?;
-    unit.terminate().map_err(|e| runtime_error(e, Some(n)))?;
-    link.close();
-    Ok(())
+
+    fn terminate(&mut self) -> Result<(), RuntimeError> {
+        self.unit
+            .terminate()
+            .map_err(|e| runtime_error(e, Some(self.steps)))
+    }
+}
+
+/// A unit's failure at step k, reported to the run with the unit's own text.
+fn unit_fault(e: PlantError, k: u64) -> Fault {
+    Fault::Unit {
+        message: e.to_string(),
+        error: runtime_error(e, Some(k)),
+    }
 }

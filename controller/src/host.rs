@@ -1,0 +1,81 @@
+//! The controller as a Zenoh participant: its unit in the runtime's host
+//! (`runtime::host::step_to_end`, which waits for what the schedule says the controller needs
+//! at step k: ẑ_k and y_k), publishing u_k.
+
+use protocol::schedule;
+use protocol::wire::{self, pb, Role};
+use protocol::{CoSimulation, Snapshot};
+use runtime::host::{Fault, HostedUnit, Received};
+use runtime::{Link, RuntimeError, ZenohArgs};
+
+use crate::Controller;
+
+/// The controller unit with what it reads from the plant's message.
+struct Hosted {
+    controller: Controller,
+    force_sensor: Option<usize>,
+    sensors: usize,
+}
+
+impl HostedUnit for Hosted {
+    fn output(&mut self, k: u64, t: f64, received: &Received) -> Result<Vec<u8>, Fault> {
+        let e = received.observer()?;
+        let estimate: [f64; 4] =
+            e.estimate
+                .as_slice()
+                .try_into()
+                .map_err(|_| wire::WireError::Invalid {
+                    message: "ObserverOutput",
+                    reason: format!("{} estimate values, expected 4", e.estimate.len()),
+                })?;
+        let plant = wire::plant_output(received.plant()?, self.sensors)?;
+        self.controller.set_inputs(&schedule::controller_input(
+            &plant,
+            estimate,
+            self.force_sensor,
+        ));
+        let o = self.controller.outputs();
+        Ok(wire::encode(&pb::ControllerOutput {
+            step: k,
+            t,
+            actuation: o.actuation,
+            integral: o.integral,
+        }))
+    }
+
+    fn step(&mut self, k: u64, _t: f64, _received: &Received) -> Result<(), Fault> {
+        self.controller.do_step(k).map_err(|e| Fault::Unit {
+            message: e.to_string(),
+            error: e.into(),
+        })
+    }
+
+    fn checkpoint(&self) -> Option<Vec<f64>> {
+        Some(self.controller.get_state())
+    }
+
+    fn terminate(&mut self) -> Result<(), RuntimeError> {
+        Ok(self.controller.terminate()?)
+    }
+}
+
+/// Joins a run as the controller and steps it to the end.
+pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
+    let mut link = Link::open(args, Role::Controller)?;
+    link.announce()?;
+    let inst = link.instantiation()?;
+    let scenario = &inst.scenario;
+    let mut controller = Controller::new(scenario, inst.controller);
+    controller.initialize()?;
+    if let Some(r) = &inst.resume {
+        if let Err(e) = controller.set_state(&r.state) {
+            return Err(link.refuse(&e.to_string()));
+        }
+    }
+    let mut hosted = Hosted {
+        controller,
+        force_sensor: scenario.force_sensor_index(),
+        sensors: scenario.sensor_list().len(),
+    };
+    runtime::host::step_to_end(link, &inst, &mut hosted)
+}
