@@ -299,3 +299,42 @@ fn bench_reports_its_json_keys() {
     assert!(json["in_process_steps_per_s"].as_f64().unwrap() > 0.0);
     assert!(json["design_ms"].as_f64().unwrap() > 0.0);
 }
+
+/// The bench's socket ring as `orchestrator bench` starts it: three `ring-node --socket`
+/// processes pass the message round; node 0 prints a positive rate, the others nothing.
+#[test]
+fn the_socket_ring_runs_through_three_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let sockets = dir.path().to_str().unwrap().to_string();
+    let nodes: Vec<_> = (0..3)
+        .map(|i| {
+            let index = i.to_string();
+            let args = [
+                "ring-node",
+                "--socket",
+                &sockets,
+                "--index",
+                &index,
+                "--nodes",
+                "3",
+                "--rounds",
+                "500",
+                "--warmup",
+                "50",
+                "--timeout",
+                "20",
+            ];
+            common::start(Path::new(BIN), dir.path(), &format!("node{i}"), &args)
+        })
+        .collect();
+    for (i, node) in nodes.into_iter().enumerate() {
+        let out = node.finish();
+        assert!(out.status.success(), "node {i}: {}", out.stderr);
+        if i == 0 {
+            let rate: f64 = out.stdout.trim().parse().unwrap();
+            assert!(rate > 0.0 && rate.is_finite(), "{rate}");
+        } else {
+            assert!(out.stdout.trim().is_empty(), "{}", out.stdout);
+        }
+    }
+}

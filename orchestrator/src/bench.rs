@@ -184,11 +184,15 @@ pub fn distributed(
 #[derive(Debug, Clone, Serialize)]
 pub struct FullBenchReport {
     pub scenario: String,
+    /// The same ring over Unix-domain sockets, no Zenoh (`socket_ring`): the machine's floor.
+    pub socket_ring_steps_per_s: f64,
     pub raw_ring_steps_per_s: f64,
     pub distributed_steps_per_s: f64,
     pub in_process_steps_per_s: f64,
     /// distributed / raw ring.
     pub ratio: f64,
+    /// distributed / socket ring.
+    pub ratio_to_socket_ring: f64,
     /// Distributed steps/s with every message recorded to MCAP.
     pub distributed_recorded_steps_per_s: f64,
     /// 1 − recorded / unrecorded distributed rate.

@@ -17,6 +17,7 @@ pub mod rest;
 pub mod resume;
 pub mod sampled;
 pub mod scene;
+pub mod socket_ring;
 pub mod structure;
 pub mod summary;
 pub mod sweep;
@@ -114,6 +115,14 @@ pub enum OrchestratorError {
     Exists { path: PathBuf },
     #[error("{subject}: {message}")]
     Certificate { subject: String, message: String },
+    /// The socket ring of `orchestrator bench` could not run.
+    #[error("socket ring in {}: {what}: {source}", dir.display())]
+    SocketRing {
+        dir: PathBuf,
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
     /// A command-line value outside what it allows (the message names the option).
     #[error("{message}")]
     Usage { message: String },

@@ -47,7 +47,8 @@ enum Command {
     Design(cmd::design::Args),
     /// Draw the figures of a run CSV or of a recording (.mcap).
     Plot(cmd::plot::Args),
-    /// Measure the raw Zenoh ring, the distributed run, the in-process engine and the design.
+    /// Measure the socket ring, the raw Zenoh ring, the distributed run, the in-process engine
+    /// and the design.
     Bench(cmd::bench::Args),
     /// Run a grid of train speeds × observer gammas concurrently against participant services
     /// (`plant serve`, `observer serve`, `controller serve`) and print a table.

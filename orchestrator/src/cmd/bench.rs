@@ -1,5 +1,5 @@
-//! `orchestrator bench`: measure the raw Zenoh ring, the distributed run, the in-process engine and
-//! the design.
+//! `orchestrator bench`: measure the socket ring, the raw Zenoh ring, the distributed run, the
+//! in-process engine and the design.
 
 use super::prelude::*;
 
@@ -66,8 +66,14 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         source,
     })?;
     let reps = repetitions.clamp(1, 5);
-    let (mut rings, mut runs, mut recorded) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut sockets, mut rings, mut runs, mut recorded) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..reps {
+        sockets.push(orchestrator::socket_ring::measure(
+            &exe,
+            orchestrator::socket_ring::ROUNDS,
+            60.0,
+        )?);
         rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0)?);
         runs.push(bench::distributed(&long, 60.0, false)?);
         recorded.push(bench::distributed(&long, 60.0, true)?);
@@ -76,13 +82,16 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let (ring, dist, rec) = (median(rings), median(runs), median(recorded));
+    let (socket, ring) = (median(sockets), median(rings));
+    let (dist, rec) = (median(runs), median(recorded));
     let full = bench::FullBenchReport {
         scenario: name,
+        socket_ring_steps_per_s: socket,
         raw_ring_steps_per_s: ring,
         distributed_steps_per_s: dist,
         in_process_steps_per_s: report.in_process_steps_per_s,
         ratio: dist / ring,
+        ratio_to_socket_ring: dist / socket,
         distributed_recorded_steps_per_s: rec,
         recording_overhead: 1.0 - rec / dist,
         design_ms: report.design_ms,
@@ -90,6 +99,11 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         repetitions: reps,
         zenoh_runtime: std::env::var("ZENOH_RUNTIME").unwrap_or_default(),
     };
+    println!(
+        "  socket ring  {:>12.0} steps/s   (3 processes forwarding {} bytes over Unix sockets, no Zenoh)",
+        full.socket_ring_steps_per_s,
+        orchestrator::socket_ring::PAYLOAD
+    );
     println!(
         "  raw ring     {:>12.0} steps/s   (3 processes forwarding {} bytes, medians of {reps})",
         full.raw_ring_steps_per_s,
@@ -102,6 +116,10 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     println!(
         "  ratio        {:>12.3}           (distributed / raw ring; target >= 0.8)",
         full.ratio
+    );
+    println!(
+        "  ratio        {:>12.3}           (distributed / socket ring; target >= 0.35)",
+        full.ratio_to_socket_ring
     );
     println!(
         "  recorded     {:>12.0} steps/s   (overhead {:.3}; target <= 0.05)",

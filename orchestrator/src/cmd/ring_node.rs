@@ -1,4 +1,5 @@
-//! `orchestrator ring-node`: one node of the raw ring (started by `bench`).
+//! `orchestrator ring-node`: one node of the raw Zenoh ring, or with `--socket DIR` of the
+//! socket ring (started by `bench`).
 
 use super::prelude::*;
 
@@ -12,6 +13,10 @@ pub struct Args {
     pub rounds: u64,
     #[arg(long)]
     pub warmup: u64,
+    /// A node of the Unix-socket ring in this directory instead (no Zenoh); node 0 prints the
+    /// rate, rounds/s.
+    #[arg(long, value_name = "DIR")]
+    pub socket: Option<PathBuf>,
     #[command(flatten)]
     pub zenoh: runtime::ZenohArgs,
 }
@@ -22,7 +27,16 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         nodes,
         rounds,
         warmup,
+        socket,
         zenoh,
     } = args;
+    if let Some(dir) = socket {
+        let timeout = std::time::Duration::from_secs_f64(zenoh.timeout.max(0.001));
+        let rate = orchestrator::socket_ring::node(&dir, index, nodes, warmup, rounds, timeout)?;
+        if let Some(rate) = rate {
+            println!("{rate}");
+        }
+        return Ok(());
+    }
     runtime::ring::node(&zenoh, index, nodes, warmup, rounds).map_err(OrchestratorError::Runtime)
 }
