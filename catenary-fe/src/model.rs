@@ -131,12 +131,23 @@ pub fn solve_prescribed(
     Ok((d, r))
 }
 
-impl CatenaryModel {
-    /// Builds the mesh, designs the dropper lengths for the pre-sag, assembles the matrices
-    /// and computes the static equilibrium under gravity.
-    pub fn build(params: &CatenaryParams) -> Result<Self, FeError> {
-        params.validate()?;
-        let p = params;
+/// The mesh: nodes along the line, supports and droppers on nodes.
+struct Mesh {
+    /// Element length (m), the exact one that divides a span.
+    le: f64,
+    n_el: usize,
+    n_nodes: usize,
+    ndof: usize,
+    /// Support node indices (including both ends).
+    support_nodes: Vec<usize>,
+    /// The interior supports (steady arms).
+    interior: Vec<usize>,
+    /// (node, position along the line) of every dropper.
+    dropper_nodes: Vec<(usize, f64)>,
+}
+
+impl Mesh {
+    fn of(p: &CatenaryParams) -> Result<Mesh, FeError> {
         let g = &p.geometry;
         let le = p.numerics.element_length;
         let per_span = node_of(g.span_length, le)?;
@@ -150,7 +161,6 @@ impl CatenaryModel {
         let le = g.span_length / per_span as f64;
         let n_el = per_span * g.spans;
         let n_nodes = n_el + 1;
-        let ndof = n_nodes * NDOF_NODE;
         let support_nodes: Vec<usize> = (0..=g.spans).map(|s| s * per_span).collect();
         let mut dropper_nodes = Vec::new();
         for s in 0..g.spans {
@@ -159,10 +169,33 @@ impl CatenaryModel {
                 dropper_nodes.push((node, s as f64 * g.span_length + x));
             }
         }
+        let interior = support_nodes[1..support_nodes.len() - 1].to_vec();
+        Ok(Mesh {
+            le,
+            n_el,
+            n_nodes,
+            ndof: n_nodes * NDOF_NODE,
+            support_nodes,
+            interior,
+            dropper_nodes,
+        })
+    }
+}
+
+/// Each wire's beam stiffness and gravity load, and the mass of the line with its point masses.
+struct Wires {
+    k_cw: SymBand,
+    k_mw: SymBand,
+    mass: SymBand,
+    f_cw: Vec<f64>,
+    f_mw: Vec<f64>,
+}
+
+impl Wires {
+    fn assemble(p: &CatenaryParams, mesh: &Mesh) -> Wires {
+        let (ndof, le) = (mesh.ndof, mesh.le);
         let gr = p.gravity;
         let (cw, mw) = (&p.contact_wire, &p.messenger);
-
-        // Beam matrices of each wire.
         let mut k_cw = SymBand::zeros(ndof, BANDWIDTH);
         let mut k_mw = SymBand::zeros(ndof, BANDWIDTH);
         let mut mass = SymBand::zeros(ndof, BANDWIDTH);
@@ -186,7 +219,7 @@ impl CatenaryModel {
         let mm_e = beam::consistent_mass(mw.mass_per_length, le);
         let qc = beam::uniform_load(-cw.mass_per_length * gr, le);
         let qm = beam::uniform_load(-mw.mass_per_length * gr, le);
-        for e in 0..n_el {
+        for e in 0..mesh.n_el {
             let (a, b) = (e * NDOF_NODE, (e + 1) * NDOF_NODE);
             let dc = [a + WC, a + TC, b + WC, b + TC];
             let dm = [a + WM, a + TM, b + WM, b + TM];
@@ -201,7 +234,7 @@ impl CatenaryModel {
         }
         // Point masses at dropper nodes: clamps and half the dropper each end.
         let dm = &p.dropper;
-        for &(node, _) in &dropper_nodes {
+        for &(node, _) in &mesh.dropper_nodes {
             let (c, m) = (node * NDOF_NODE + WC, node * NDOF_NODE + WM);
             let mc = dm.clamp_mass_contact + 0.5 * dm.mass;
             let mmm = dm.clamp_mass_messenger + 0.5 * dm.mass;
@@ -210,18 +243,40 @@ impl CatenaryModel {
             f_cw[c] -= mc * gr;
             f_mw[m] -= mmm * gr;
         }
-        let interior: Vec<usize> = support_nodes[1..support_nodes.len() - 1].to_vec();
-        for &s in &interior {
+        for &s in &mesh.interior {
             let c = s * NDOF_NODE + WC;
             mass.add(c, c, p.steady_arm.mass);
         }
+        Wires {
+            k_cw,
+            k_mw,
+            mass,
+            f_cw,
+            f_mw,
+        }
+    }
+}
 
-        // ---- Design: contact wire through the pre-sag at droppers, level at supports.
+/// The design step: dropper lengths that put the contact wire through the pre-sag under
+/// gravity, with the steady arms' preloads and the messenger's support reactions.
+struct DropperDesign {
+    droppers: Vec<DropperElem>,
+    steady_arm_preload: Vec<f64>,
+    /// Reactions of the messenger held level at its supports (N, by DOF).
+    messenger_reactions: Vec<f64>,
+}
+
+impl DropperDesign {
+    fn solve(p: &CatenaryParams, mesh: &Mesh, wires: &Wires) -> Result<DropperDesign, FeError> {
+        let g = &p.geometry;
+        let (n_nodes, dropper_nodes) = (mesh.n_nodes, &mesh.dropper_nodes);
+        // Contact wire through the pre-sag at droppers, level at supports.
         let presag = |x: f64| {
             let xi = (x / g.span_length).fract();
             -4.0 * g.presag * xi * (1.0 - xi)
         };
-        let mut presc: Vec<(usize, f64)> = support_nodes
+        let mut presc: Vec<(usize, f64)> = mesh
+            .support_nodes
             .iter()
             .map(|&s| (s * NDOF_NODE + WC, 0.0))
             .collect();
@@ -235,12 +290,12 @@ impl CatenaryModel {
             .collect();
         let mut pc = presc.clone();
         pc.extend(others.iter().copied());
-        let (dcw, rcw) = solve_prescribed(&k_cw, &f_cw, &pc)?;
+        let (dcw, rcw) = solve_prescribed(&wires.k_cw, &wires.f_cw, &pc)?;
         let tensions: Vec<f64> = dropper_nodes
             .iter()
             .map(|&(n, _)| rcw[n * NDOF_NODE + WC])
             .collect();
-        for (i, (&t, &(_, x))) in tensions.iter().zip(&dropper_nodes).enumerate() {
+        for (i, (&t, &(_, x))) in tensions.iter().zip(dropper_nodes).enumerate() {
             if t.is_nan() || t <= 0.0 {
                 return Err(FeError::DropperCompression {
                     index: i,
@@ -249,22 +304,26 @@ impl CatenaryModel {
                 });
             }
         }
-        let steady_arm_preload: Vec<f64> =
-            interior.iter().map(|&s| rcw[s * NDOF_NODE + WC]).collect();
+        let steady_arm_preload: Vec<f64> = mesh
+            .interior
+            .iter()
+            .map(|&s| rcw[s * NDOF_NODE + WC])
+            .collect();
         // Messenger: own weight plus the dropper tensions, level at the supports.
-        let mut fm = f_mw.clone();
+        let mut fm = wires.f_mw.clone();
         for (&(n, _), &t) in dropper_nodes.iter().zip(&tensions) {
             fm[n * NDOF_NODE + WM] -= t;
         }
-        let mut pm: Vec<(usize, f64)> = support_nodes
+        let mut pm: Vec<(usize, f64)> = mesh
+            .support_nodes
             .iter()
             .map(|&s| (s * NDOF_NODE + WM, 0.0))
             .collect();
         pm.extend(
             (0..n_nodes).flat_map(|n| [(n * NDOF_NODE + WC, 0.0), (n * NDOF_NODE + TC, 0.0)]),
         );
-        let (dmw, rmw) = solve_prescribed(&k_mw, &fm, &pm)?;
-        let h = g.system_height;
+        let (dmw, rmw) = solve_prescribed(&wires.k_mw, &fm, &pm)?;
+        let (h, dm) = (g.system_height, &p.dropper);
         let droppers: Vec<DropperElem> = dropper_nodes
             .iter()
             .zip(&tensions)
@@ -280,16 +339,39 @@ impl CatenaryModel {
                 }
             })
             .collect();
+        Ok(DropperDesign {
+            droppers,
+            steady_arm_preload,
+            messenger_reactions: rmw,
+        })
+    }
+}
 
+impl CatenaryModel {
+    /// Builds the mesh, designs the dropper lengths for the pre-sag, assembles the matrices
+    /// and computes the static equilibrium under gravity.
+    pub fn build(params: &CatenaryParams) -> Result<Self, FeError> {
+        params.validate()?;
+        let p = params;
+        let mesh = Mesh::of(p)?;
+        let mut wires = Wires::assemble(p, &mesh);
+        let design = DropperDesign::solve(p, &mesh, &wires)?;
+        let ndof = mesh.ndof;
         // ---- Assembly of the full model (without droppers).
-        let mut k_base = SymBand::linear_combination(&[(1.0, &k_cw), (1.0, &k_mw)]);
-        let mut f_static: Vec<f64> = f_cw.iter().zip(&f_mw).map(|(a, b)| a + b).collect();
+        let mut k_base = SymBand::linear_combination(&[(1.0, &wires.k_cw), (1.0, &wires.k_mw)]);
+        let mut f_static: Vec<f64> = wires
+            .f_cw
+            .iter()
+            .zip(&wires.f_mw)
+            .map(|(a, b)| a + b)
+            .collect();
+        let support_nodes = mesh.support_nodes;
         let mut fixed = vec![false; ndof];
         for &s in &[support_nodes[0], support_nodes[support_nodes.len() - 1]] {
             fixed[s * NDOF_NODE + WC] = true;
             fixed[s * NDOF_NODE + WM] = true;
         }
-        for (&s, &pre) in interior.iter().zip(&steady_arm_preload) {
+        for (&s, &pre) in mesh.interior.iter().zip(&design.steady_arm_preload) {
             let c = s * NDOF_NODE + WC;
             k_base.add(c, c, p.steady_arm.stiffness);
             f_static[c] += pre;
@@ -297,7 +379,7 @@ impl CatenaryModel {
             match p.messenger_support.kind {
                 SupportKind::Spring => {
                     k_base.add(m, m, p.messenger_support.stiffness);
-                    f_static[m] += rmw[m];
+                    f_static[m] += design.messenger_reactions[m];
                 }
                 SupportKind::Fixed => fixed[m] = true,
             }
@@ -305,19 +387,19 @@ impl CatenaryModel {
         for (d, &is_fixed) in fixed.iter().enumerate() {
             if is_fixed {
                 k_base.fix_dof(d);
-                mass.fix_dof(d);
+                wires.mass.fix_dof(d);
                 f_static[d] = 0.0;
             }
         }
         let mut model = Self {
             params: p.clone(),
-            le,
-            n_nodes,
+            le: mesh.le,
+            n_nodes: mesh.n_nodes,
             ndof,
             support_nodes,
-            droppers,
+            droppers: design.droppers,
             fixed,
-            mass,
+            mass: wires.mass,
             k_base,
             f_static,
             statics: StaticSolution {
@@ -326,7 +408,7 @@ impl CatenaryModel {
                 taut: Vec::new(),
                 iterations: 0,
             },
-            steady_arm_preload,
+            steady_arm_preload: design.steady_arm_preload,
         };
         let st = model.static_solve(None)?;
         for (d, &t) in model.droppers.iter_mut().zip(&st.tension) {

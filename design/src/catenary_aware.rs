@@ -241,65 +241,20 @@ pub fn synthesize_controller(
     let x = prob.sym_var(n);
     let y: Vec<usize> = (0..n).map(|_| prob.scalar_var()).collect();
     let mu = prob.scalar_var();
-    let nv = prob.var_count();
-    let xv = |v: &[f64]| x.value(v);
-    let yv = |v: &[f64]| DMatrix::from_fn(1, n, |_, j| v[y[j]]);
-    let eps = DMatrix::identity(n, n) * LMI_MARGIN;
-    let lmi = |e: Result<(), lmi::LmiError>, name: &str| {
-        e.map_err(|source| DesignError::Solve {
-            design: "controller",
-            lmi: name.to_string(),
-            source,
-            hint: String::new(),
-        })
+    let vars = Vars {
+        x,
+        y,
+        mu,
+        count: prob.var_count(),
     };
-    lmi(
+    let eps = DMatrix::identity(n, n) * LMI_MARGIN;
+    lmi_error(
         prob.psd("X > 0", lmi::SymExpr::var(&x).plus_constant(&-&eps)),
         "X > 0",
     )?;
     let mut names = vec!["X > 0".to_string()];
     for (i, m) in scaled.iter().enumerate() {
-        let (a, b, bw, cz, dzu, dzw) = (
-            m.a.clone(),
-            m.b.clone(),
-            m.bw.clone(),
-            m.cz.clone(),
-            m.dzu.clone(),
-            m.dzw.clone(),
-        );
-        let closed = move |v: &[f64]| &a * xv(v) + &b * yv(v);
-        let c1 = closed.clone();
-        let decay = lmi::SymExpr::affine(nv, move |v| -(he(&c1(v)) + xv(v) * (2.0 * alpha)));
-        let name = format!("He(AX+BY) + 2aX < 0, vertex {}", i + 1);
-        lmi(prob.psd(name.clone(), decay.plus_constant(&-&eps)), &name)?;
-        names.push(name);
-        let c2 = closed.clone();
-        let strip = lmi::SymExpr::affine(nv, move |v| he(&c2(v)) + xv(v) * (2.0 * beta));
-        let name = format!("He(AX+BY) + 2bX > 0, vertex {}", i + 1);
-        lmi(prob.psd(name.clone(), strip.plus_constant(&-&eps)), &name)?;
-        names.push(name);
-        let c3 = closed;
-        let brl = lmi::SymExpr::affine(nv, move |v| {
-            let (xm, cl) = (xv(v), c3(v));
-            let z = &cz * &xm + &dzu * yv(v);
-            let d = n + 1 + 2;
-            let mut m = DMatrix::zeros(d, d);
-            m.view_mut((0, 0), (n, n)).copy_from(&he(&cl));
-            m.view_mut((0, n), (n, 1)).copy_from(&bw);
-            m.view_mut((n, 0), (1, n)).copy_from(&bw.transpose());
-            m[(n, n)] = -1.0;
-            m.view_mut((0, n + 1), (n, 2)).copy_from(&z.transpose());
-            m.view_mut((n + 1, 0), (2, n)).copy_from(&z);
-            m.view_mut((n, n + 1), (1, 2)).copy_from(&dzw.transpose());
-            m.view_mut((n + 1, n), (2, 1)).copy_from(&dzw);
-            m[(n + 1, n + 1)] = -v[mu];
-            m[(n + 2, n + 2)] = -v[mu];
-            -m
-        });
-        let name = format!("bounded real lemma r -> [lambda, rho u], vertex {}", i + 1);
-        let eps3 = DMatrix::identity(n + 3, n + 3) * LMI_MARGIN;
-        lmi(prob.psd(name.clone(), brl.plus_constant(&-eps3)), &name)?;
-        names.push(name);
+        names.extend(add_vertex_lmis(&mut prob, &vars, m, i, alpha, beta)?);
     }
     prob.add_objective(mu, 1.0);
     let sol = prob.solve().map_err(|source| DesignError::Solve {
@@ -310,7 +265,7 @@ pub fn synthesize_controller(
             "; the pole region -{beta} <= Re s <= -{alpha} may be out of reach of this pantograph and actuator: lower controller.alpha or raise controller.beta"
         ),
     })?;
-    let (xs, ys) = (x.value(&sol.x), yv(&sol.x));
+    let (xs, ys) = (vars.x(&sol.x), vars.y(&sol.x));
     let xs_inv = spd_inverse(&xs).ok_or_else(|| {
         DesignError::Check(Check {
             design: "controller",
@@ -325,57 +280,18 @@ pub fn synthesize_controller(
     let k_full = &k_s * &tm * f;
 
     // A-posteriori checks in scaled coordinates, each LMI with its sign (ERRATA 11).
-    let mut margins = vec![LmiMargin {
-        name: names[0].clone(),
-        stiffness: None,
-        value: sym_eig_range(&xs).0,
-        required: "> 0",
-    }];
-    for (i, m) in scaled.iter().enumerate() {
-        let k = polytope.vertex(i);
-        let cl = &m.a * &xs + &m.b * &ys;
-        margins.push(LmiMargin {
-            name: names[1 + 3 * i].clone(),
-            stiffness: Some(k),
-            value: sym_eig_range(&(he(&cl) + &xs * (2.0 * alpha))).1,
-            required: "< 0",
-        });
-        margins.push(LmiMargin {
-            name: names[2 + 3 * i].clone(),
-            stiffness: Some(k),
-            value: sym_eig_range(&(he(&cl) + &xs * (2.0 * beta))).0,
-            required: "> 0",
-        });
-    }
+    let margins = region_margins(&scaled, &xs, &ys, &names, polytope, alpha, beta);
     for m in &margins {
         m.require("controller")?;
     }
-    // The closed loop in original units, at the vertices and on the grid.
-    let closed_at = |k: f64| {
-        let m = model(p, wire, tau, k);
-        eigenvalues(&(&m.a + &m.b * &k_full))
-    };
-    let vertex_eigenvalues = [closed_at(polytope.k_min), closed_at(polytope.k_max)];
-    let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
-    for k in polytope.grid(grid_points) {
-        let e = closed_at(k);
-        let (lo, hi) = real_range(&e);
-        for (value, ok, allowed) in [
-            (hi, hi <= -alpha, format!("real part <= -{alpha}")),
-            (lo, lo >= -beta, format!("real part >= -{beta}")),
-        ] {
-            if !ok {
-                return Err(DesignError::Check(Check {
-                    design: "controller",
-                    check: "closed-loop eigenvalue region (catenary-aware model)".into(),
-                    at: format!("k = {k} N/m"),
-                    value,
-                    allowed,
-                }));
-            }
-        }
-        grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
-    }
+    let (vertex_eigenvalues, grid_real_part) = closed_loop_region(
+        |k| model(p, wire, tau, k),
+        &k_full,
+        polytope,
+        grid_points,
+        alpha,
+        beta,
+    )?;
     let w = n - 1;
     let gains = ControllerGains {
         // u = −K·[z; w] − K_a·f_a with u = k_full·x.
@@ -409,42 +325,186 @@ pub fn synthesize_controller(
     })
 }
 
-/// The kinematic output row of `sensor` for the pantograph-alone model (state x1, ẋ1, x2, ẋ2).
-fn output_row(p: &Pantograph, sensor: Sensor) -> [f64; 4] {
-    match sensor {
-        Sensor::HeadDisplacement => [1.0, 0.0, 0.0, 0.0],
-        Sensor::HeadVelocity => [0.0, 1.0, 0.0, 0.0],
-        Sensor::HeadAcceleration => [-p.k1 / p.m1, -p.b1 / p.m1, p.k1 / p.m1, p.b1 / p.m1],
-        Sensor::FrameDisplacement => [0.0, 0.0, 1.0, 0.0],
-        Sensor::FrameVelocity => [0.0, 0.0, 0.0, 1.0],
-        Sensor::Force => [0.0; 4],
+/// The synthesis' decision variables: X, the row Y (K = Y·X⁻¹), μ = γ².
+struct Vars {
+    x: lmi::SymVar,
+    y: Vec<usize>,
+    mu: usize,
+    /// How many scalar variables the problem has.
+    count: usize,
+}
+
+impl Vars {
+    fn x(&self, v: &[f64]) -> DMatrix<f64> {
+        self.x.value(v)
+    }
+
+    fn y(&self, v: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_fn(1, self.y.len(), |_, j| v[self.y[j]])
     }
 }
 
-/// The instrumented observer for the kinematic sensors of `sensors`, decay rate `gamma`.
-pub fn synthesize_observer(
-    p: &Pantograph,
+fn lmi_error(e: Result<(), lmi::LmiError>, name: &str) -> Result<(), DesignError> {
+    e.map_err(|source| DesignError::Solve {
+        design: "controller",
+        lmi: name.to_string(),
+        source,
+        hint: String::new(),
+    })
+}
+
+/// Vertex `i`'s three LMIs, each strict by [`LMI_MARGIN`]: the decay bound
+/// He(AX + BY) + 2αX ≺ 0, the strip He(AX + BY) + 2βX ≻ 0 and the bounded-real lemma from r
+/// to z. Returns their names in that order.
+fn add_vertex_lmis(
+    prob: &mut lmi::Problem,
+    vars: &Vars,
+    m: &Model,
+    i: usize,
+    alpha: f64,
+    beta: f64,
+) -> Result<[String; 3], DesignError> {
+    let (nv, n) = (vars.count, m.a.nrows());
+    let eps = DMatrix::identity(n, n) * LMI_MARGIN;
+    let closed = |v: &[f64]| &m.a * vars.x(v) + &m.b * vars.y(v);
+    let decay = lmi::SymExpr::affine(nv, |v| -(he(&closed(v)) + vars.x(v) * (2.0 * alpha)));
+    let decay_name = format!("He(AX+BY) + 2aX < 0, vertex {}", i + 1);
+    lmi_error(
+        prob.psd(decay_name.clone(), decay.plus_constant(&-&eps)),
+        &decay_name,
+    )?;
+    let strip = lmi::SymExpr::affine(nv, |v| he(&closed(v)) + vars.x(v) * (2.0 * beta));
+    let strip_name = format!("He(AX+BY) + 2bX > 0, vertex {}", i + 1);
+    lmi_error(
+        prob.psd(strip_name.clone(), strip.plus_constant(&-&eps)),
+        &strip_name,
+    )?;
+    let brl = lmi::SymExpr::affine(nv, |v| {
+        let z = &m.cz * vars.x(v) + &m.dzu * vars.y(v);
+        -bounded_real(&he(&closed(v)), &m.bw, &z, &m.dzw, v[vars.mu])
+    });
+    let brl_name = format!("bounded real lemma r -> [lambda, rho u], vertex {}", i + 1);
+    let d = n + 1 + m.cz.nrows();
+    let eps_brl = DMatrix::identity(d, d) * LMI_MARGIN;
+    lmi_error(
+        prob.psd(brl_name.clone(), brl.plus_constant(&-eps_brl)),
+        &brl_name,
+    )?;
+    Ok([decay_name, strip_name, brl_name])
+}
+
+/// The region LMIs' margins at the solution, each with the sign it must have: X > 0, then per
+/// vertex the decay (< 0) and the strip (> 0) bound. `names` are the problem's, in that order
+/// (each vertex also has its bounded-real LMI, the third of its names).
+fn region_margins(
+    scaled: &[Model],
+    xs: &DMatrix<f64>,
+    ys: &DMatrix<f64>,
+    names: &[String],
     polytope: &Polytope,
-    sensors: &[Sensor],
+    alpha: f64,
+    beta: f64,
+) -> Vec<LmiMargin> {
+    let mut margins = vec![LmiMargin {
+        name: names[0].clone(),
+        stiffness: None,
+        value: sym_eig_range(xs).0,
+        required: "> 0",
+    }];
+    for (i, m) in scaled.iter().enumerate() {
+        let k = polytope.vertex(i);
+        let cl = &m.a * xs + &m.b * ys;
+        margins.push(LmiMargin {
+            name: names[1 + 3 * i].clone(),
+            stiffness: Some(k),
+            value: sym_eig_range(&(he(&cl) + xs * (2.0 * alpha))).1,
+            required: "< 0",
+        });
+        margins.push(LmiMargin {
+            name: names[2 + 3 * i].clone(),
+            stiffness: Some(k),
+            value: sym_eig_range(&(he(&cl) + xs * (2.0 * beta))).0,
+            required: "> 0",
+        });
+    }
+    margins
+}
+
+/// Closed-loop eigenvalues (re, im) at the polytope's two vertices.
+type VertexEigenvalues = [Vec<[f64; 2]>; 2];
+
+/// The closed loop A + B·K of the design model (`model_at` k) in original units: its
+/// eigenvalues at the two vertices, and its real parts on the grid, each required within
+/// −β ≤ Re s ≤ −α.
+fn closed_loop_region(
+    model_at: impl Fn(f64) -> Model,
+    k_full: &DMatrix<f64>,
+    polytope: &Polytope,
+    grid_points: usize,
+    alpha: f64,
+    beta: f64,
+) -> Result<(VertexEigenvalues, (f64, f64)), DesignError> {
+    let closed_at = |k: f64| {
+        let m = model_at(k);
+        eigenvalues(&(&m.a + &m.b * k_full))
+    };
+    let vertex_eigenvalues = [closed_at(polytope.k_min), closed_at(polytope.k_max)];
+    let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
+    for k in polytope.grid(grid_points) {
+        let (lo, hi) = real_range(&closed_at(k));
+        for (value, ok, allowed) in [
+            (hi, hi <= -alpha, format!("real part <= -{alpha}")),
+            (lo, lo >= -beta, format!("real part >= -{beta}")),
+        ] {
+            if !ok {
+                return Err(DesignError::Check(Check {
+                    design: "controller",
+                    check: "closed-loop eigenvalue region (catenary-aware model)".into(),
+                    at: format!("k = {k} N/m"),
+                    value,
+                    allowed,
+                }));
+            }
+        }
+        grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
+    }
+    Ok((vertex_eigenvalues, grid_real_part))
+}
+
+/// The bounded-real lemma's matrix for r → z at γ² = `mu` (≺ 0 when the bound holds):
+/// [He(A_cl X), B_w, (C_z X + D_zu Y)ᵀ; B_wᵀ, −1, D_zwᵀ; C_z X + D_zu Y, D_zw, −μ I].
+fn bounded_real(
+    he_closed: &DMatrix<f64>,
+    bw: &DMatrix<f64>,
+    z: &DMatrix<f64>,
+    dzw: &DMatrix<f64>,
+    mu: f64,
+) -> DMatrix<f64> {
+    let (n, nz) = (he_closed.nrows(), z.nrows());
+    let d = n + 1 + nz;
+    let mut m = DMatrix::zeros(d, d);
+    m.view_mut((0, 0), (n, n)).copy_from(he_closed);
+    m.view_mut((0, n), (n, 1)).copy_from(bw);
+    m.view_mut((n, 0), (1, n)).copy_from(&bw.transpose());
+    m[(n, n)] = -1.0;
+    m.view_mut((0, n + 1), (n, nz)).copy_from(&z.transpose());
+    m.view_mut((n + 1, 0), (nz, n)).copy_from(z);
+    m.view_mut((n, n + 1), (1, nz)).copy_from(&dzw.transpose());
+    m.view_mut((n + 1, n), (nz, 1)).copy_from(dzw);
+    for i in 0..nz {
+        m[(n + 1 + i, n + 1 + i)] = -mu;
+    }
+    m
+}
+
+/// The instrumented observer's LMIs in scaled coordinates: P ⪰ I, He(P·A − W·C) + 2γP ≺ 0
+/// (strict by [`LMI_MARGIN`]), minimising t with ‖W‖ ≤ t. Returns P, W and the solution.
+fn solve_instrumented(
+    a_s: &DMatrix<f64>,
+    c_s: &DMatrix<f64>,
     gamma: f64,
-    force: f64,
-) -> Result<ObserverDesign, DesignError> {
-    let kin: Vec<Sensor> = sensors
-        .iter()
-        .copied()
-        .filter(|s| s.kinematic_index().is_some())
-        .collect();
-    let m = kin.len();
-    let a = crate::linalg::dyn_of(&p.a(0.0));
-    let c = DMatrix::from_fn(m, 4, |i, j| output_row(p, kin[i])[j]);
-    let t = state_scale(p, polytope, force, 1.0, 5)
-        .rows(0, 4)
-        .into_owned();
-    let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));
-    // Each channel in units of its typical size (the scaled state's rows of C).
-    let cs_raw = &c * &ti;
-    let s = DVector::from_fn(m, |i, _| 1.0 / cs_raw.row(i).norm().max(f64::MIN_POSITIVE));
-    let (a_s, c_s) = (&tm * &a * &ti, diag(&s) * &cs_raw);
+) -> Result<(DMatrix<f64>, DMatrix<f64>, lmi::Solution), DesignError> {
+    let m = c_s.nrows();
     let mut prob = lmi::Problem::new();
     let pv = prob.sym_var(4);
     let wv: Vec<usize> = (0..4 * m).map(|_| prob.scalar_var()).collect();
@@ -490,7 +550,47 @@ pub fn synthesize_observer(
         source: e,
         hint: "; the kinematic sensors must make the pantograph observable (measure head_displacement)".into(),
     })?;
-    let ps = pv.value(&sol.x);
+    let (ps, w) = (pv.value(&sol.x), wmat(&sol.x));
+    Ok((ps, w, sol))
+}
+
+/// The kinematic output row of `sensor` for the pantograph-alone model (state x1, ẋ1, x2, ẋ2).
+fn output_row(p: &Pantograph, sensor: Sensor) -> [f64; 4] {
+    match sensor {
+        Sensor::HeadDisplacement => [1.0, 0.0, 0.0, 0.0],
+        Sensor::HeadVelocity => [0.0, 1.0, 0.0, 0.0],
+        Sensor::HeadAcceleration => [-p.k1 / p.m1, -p.b1 / p.m1, p.k1 / p.m1, p.b1 / p.m1],
+        Sensor::FrameDisplacement => [0.0, 0.0, 1.0, 0.0],
+        Sensor::FrameVelocity => [0.0, 0.0, 0.0, 1.0],
+        Sensor::Force => [0.0; 4],
+    }
+}
+
+/// The instrumented observer for the kinematic sensors of `sensors`, decay rate `gamma`.
+pub fn synthesize_observer(
+    p: &Pantograph,
+    polytope: &Polytope,
+    sensors: &[Sensor],
+    gamma: f64,
+    force: f64,
+) -> Result<ObserverDesign, DesignError> {
+    let kin: Vec<Sensor> = sensors
+        .iter()
+        .copied()
+        .filter(|s| s.kinematic_index().is_some())
+        .collect();
+    let m = kin.len();
+    let a = crate::linalg::dyn_of(&p.a(0.0));
+    let c = DMatrix::from_fn(m, 4, |i, j| output_row(p, kin[i])[j]);
+    let t = state_scale(p, polytope, force, 1.0, 5)
+        .rows(0, 4)
+        .into_owned();
+    let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));
+    // Each channel in units of its typical size (the scaled state's rows of C).
+    let cs_raw = &c * &ti;
+    let s = DVector::from_fn(m, |i, _| 1.0 / cs_raw.row(i).norm().max(f64::MIN_POSITIVE));
+    let (a_s, c_s) = (&tm * &a * &ti, diag(&s) * &cs_raw);
+    let (ps, w, sol) = solve_instrumented(&a_s, &c_s, gamma)?;
     let ps_inv = spd_inverse(&ps).ok_or_else(|| {
         DesignError::Check(Check {
             design: "observer",
@@ -500,7 +600,7 @@ pub fn synthesize_observer(
             allowed: "> 0".into(),
         })
     })?;
-    let ls = &ps_inv * wmat(&sol.x);
+    let ls = &ps_inv * w;
     let l = &ti * &ls * diag(&s);
     let margin = sym_eig_range(&(he(&(&ps * &a_s - &ps * &ls * &c_s)) + &ps * (2.0 * gamma))).1;
     let margins = vec![

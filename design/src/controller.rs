@@ -68,6 +68,42 @@ pub fn synthesize(
     })
 }
 
+/// X_s > 0 and LMI (10) at both vertices at the solution, each with the sign it must have.
+fn region_margins(
+    scaled: &Data,
+    x_s: &DMatrix<f64>,
+    x_scaled_min: f64,
+    polytope: &Polytope,
+    alpha: f64,
+    beta: f64,
+) -> Vec<LmiMargin> {
+    let mut margins = vec![LmiMargin {
+        name: "X > 0 (scaled)".into(),
+        stiffness: None,
+        value: x_scaled_min,
+        required: "> 0",
+    }];
+    for (i, f) in scaled.f.iter().enumerate() {
+        let m = f * x_s + x_s * f.transpose() - &scaled.g * scaled.g.transpose();
+        let upper = sym_eig_range(&(&m + x_s * (2.0 * alpha))).1;
+        let lower = sym_eig_range(&(&m + x_s * (2.0 * beta))).0;
+        let k = polytope.vertex(i);
+        margins.push(LmiMargin {
+            name: format!("(10) FX+XF'-GG'+2aX < 0, vertex {}", i + 1),
+            stiffness: Some(k),
+            value: upper,
+            required: "< 0",
+        });
+        margins.push(LmiMargin {
+            name: format!("(10) FX+XF'-GG'+2bX > 0, vertex {}", i + 1),
+            stiffness: Some(k),
+            value: lower,
+            required: "> 0",
+        });
+    }
+    margins
+}
+
 fn synthesize_with(
     pantograph: &Pantograph,
     polytope: &Polytope,
@@ -122,30 +158,7 @@ fn synthesize_with(
 
     // A-posteriori verification, independent of the solver's status word (ERRATA 11).
     let x_scaled_eigen = sym_eig_range(&x_s);
-    let mut lmi_margins = vec![LmiMargin {
-        name: "X > 0 (scaled)".into(),
-        stiffness: None,
-        value: x_scaled_eigen.0,
-        required: "> 0",
-    }];
-    for (i, f) in scaled.f.iter().enumerate() {
-        let m = f * &x_s + &x_s * f.transpose() - &scaled.g * scaled.g.transpose();
-        let upper = sym_eig_range(&(&m + &x_s * (2.0 * alpha))).1;
-        let lower = sym_eig_range(&(&m + &x_s * (2.0 * beta))).0;
-        let k = polytope.vertex(i);
-        lmi_margins.push(LmiMargin {
-            name: format!("(10) FX+XF'-GG'+2aX < 0, vertex {}", i + 1),
-            stiffness: Some(k),
-            value: upper,
-            required: "< 0",
-        });
-        lmi_margins.push(LmiMargin {
-            name: format!("(10) FX+XF'-GG'+2bX > 0, vertex {}", i + 1),
-            stiffness: Some(k),
-            value: lower,
-            required: "> 0",
-        });
-    }
+    let lmi_margins = region_margins(&scaled, &x_s, x_scaled_eigen.0, polytope, alpha, beta);
     for m in &lmi_margins {
         m.require("controller")?;
     }

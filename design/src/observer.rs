@@ -103,15 +103,7 @@ fn synthesize_with(
     let a = [0, 1].map(|i| dyn_of(&pantograph.a(polytope.vertex(i))));
     let c = [0, 1].map(|i| dyn_of(&c_row(form, polytope.vertex(i), k0)));
 
-    // Scaling: balancing of A at the mean stiffness.
-    let k_mid = 0.5 * (polytope.k_min + polytope.k_max);
-    let shape = balance(&dyn_of(&pantograph.a(k_mid))).map(|x| 1.0 / x);
-    // Overall size: P_s scales with 1/c² and P ~ CᵀC/(2γ); pick c so that P_s is of order one
-    // (a common factor leaves the design unchanged).
-    let c_s = (0..2)
-        .map(|i| c[i].component_div(&shape.transpose()).norm())
-        .fold(0.0, f64::max);
-    let t = shape * (c_s / (2.0 * gamma.max(1.0)).sqrt());
+    let t = scaling(pantograph, polytope, &c, gamma);
     let (p_s, solver) = solve_scaled(&a, &c, &t, gamma, strictness)?;
 
     // e_s = T e: P = T P_s T, L = T⁻¹ L_s with L_s = ½ P_s⁻¹ C_sᵀ and C_s = C T⁻¹.
@@ -166,69 +158,26 @@ fn synthesize_with(
     let eigenvalues_at = |k: f64| eigenvalues(&dyn_of(&error_matrix(k)));
 
     let p_scaled_eigen = sym_eig_range(&p_s);
-    let mut lmi_margins = vec![LmiMargin {
-        name: "P > 0 (scaled)".into(),
-        stiffness: None,
-        value: p_scaled_eigen.0,
-        required: "> 0",
-    }];
-    for i in 0..2 {
-        let k = polytope.vertex(i);
-        lmi_margins.push(LmiMargin {
-            name: format!("(14) (A-LC)'P+P(A-LC)+2gP < 0, vertex {}", i + 1),
-            stiffness: Some(k),
-            value: decay_lmi(k),
-            required: "< 0",
-        });
-    }
+    let lmi_margins = vertex_margins(p_scaled_eigen.0, &decay_lmi, polytope);
     for m in &lmi_margins {
         m.require("observer")?;
     }
 
     let vertex_eigenvalues = [0, 1].map(|i| eigenvalues_at(polytope.vertex(i)));
-    for (i, eigs) in vertex_eigenvalues.iter().enumerate() {
-        let hi = real_range(eigs).1;
-        if hi > -gamma {
-            return Err(DesignError::Check(Check {
-                design: "observer",
-                check: "error decay rate at the vertex".into(),
-                at: format!("vertex {} (k = {} N/m)", i + 1, polytope.vertex(i)),
-                value: hi,
-                allowed: format!("real part <= -{gamma}"),
-            }));
-        }
-    }
-    let mut grid_real_part = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut grid_lmi_margin = f64::NEG_INFINITY;
-    let mut fastest_mode = 0.0f64;
-    for k in polytope.grid(grid_points) {
-        let eigs = error_matrix(k).complex_eigenvalues();
-        fastest_mode = eigs.iter().map(|l| l.norm()).fold(fastest_mode, f64::max);
-        let (lo, hi) = eigs
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
-                (lo.min(l.re), hi.max(l.re))
-            });
-        grid_real_part = (grid_real_part.0.min(lo), grid_real_part.1.max(hi));
-        grid_lmi_margin = grid_lmi_margin.max(decay_lmi(k));
-        // Between the vertices only the normalised form is guaranteed the rate γ; the paper form
-        // must at least be stable there, and its grid margin is reported.
-        let (ok, allowed) = match form {
-            ObserverForm::Normalized | ObserverForm::Instrumented => {
-                (hi <= -gamma, format!("real part <= -{gamma}"))
-            }
-            ObserverForm::Paper => (hi < 0.0, "real part < 0".to_string()),
-        };
-        if !ok {
-            return Err(DesignError::Check(Check {
-                design: "observer",
-                check: "error dynamics on the grid".into(),
-                at: format!("k = {k} N/m"),
-                value: hi,
-                allowed,
-            }));
-        }
-    }
+    check_vertex_decay(&vertex_eigenvalues, polytope, gamma)?;
+    let grid = check_grid(
+        &error_matrix,
+        &decay_lmi,
+        polytope,
+        grid_points,
+        form,
+        gamma,
+    )?;
+    let GridCheck {
+        real_part: grid_real_part,
+        lmi_margin: grid_lmi_margin,
+        fastest_mode,
+    } = grid;
     if form == ObserverForm::Normalized && grid_lmi_margin >= 0.0 {
         return Err(DesignError::Check(Check {
             design: "observer",
@@ -253,6 +202,127 @@ fn synthesize_with(
         fastest_mode,
         grid_points: grid_points.max(2),
     })
+}
+
+/// The state scaling T (e_s = T e): A balanced at the mean stiffness, with an overall size that
+/// makes P_s of order one (P_s scales with 1/c² and P ~ CᵀC/(2γ); a common factor leaves the
+/// design unchanged).
+fn scaling(
+    pantograph: &Pantograph,
+    polytope: &Polytope,
+    c: &[DMatrix<f64>; 2],
+    gamma: f64,
+) -> DVector<f64> {
+    let k_mid = 0.5 * (polytope.k_min + polytope.k_max);
+    let shape = balance(&dyn_of(&pantograph.a(k_mid))).map(|x| 1.0 / x);
+    let c_s = (0..2)
+        .map(|i| c[i].component_div(&shape.transpose()).norm())
+        .fold(0.0, f64::max);
+    shape * (c_s / (2.0 * gamma.max(1.0)).sqrt())
+}
+
+/// P_s > 0 and the decay LMI (14) at both vertices, each with the sign it must have.
+fn vertex_margins(
+    p_scaled_min: f64,
+    decay_lmi: &dyn Fn(f64) -> f64,
+    polytope: &Polytope,
+) -> Vec<LmiMargin> {
+    let mut margins = vec![LmiMargin {
+        name: "P > 0 (scaled)".into(),
+        stiffness: None,
+        value: p_scaled_min,
+        required: "> 0",
+    }];
+    for i in 0..2 {
+        let k = polytope.vertex(i);
+        margins.push(LmiMargin {
+            name: format!("(14) (A-LC)'P+P(A-LC)+2gP < 0, vertex {}", i + 1),
+            stiffness: Some(k),
+            value: decay_lmi(k),
+            required: "< 0",
+        });
+    }
+    margins
+}
+
+/// The error dynamics' extremes on the stiffness grid.
+struct GridCheck {
+    /// (most negative, least negative) real part of the eigenvalues.
+    real_part: (f64, f64),
+    /// Largest eigenvalue of the decay LMI (< 0: the rate γ holds there).
+    lmi_margin: f64,
+    /// Largest eigenvalue modulus, 1/s.
+    fastest_mode: f64,
+}
+
+/// The error dynamics A(k) − L(k)·C(k) on `grid_points` of the polytope: the normalised and
+/// instrumented forms must decay at γ everywhere, the paper form at least be stable between
+/// its vertices (its LMI margin is reported).
+fn check_grid(
+    error_matrix: &dyn Fn(f64) -> Matrix4<f64>,
+    decay_lmi: &dyn Fn(f64) -> f64,
+    polytope: &Polytope,
+    grid_points: usize,
+    form: ObserverForm,
+    gamma: f64,
+) -> Result<GridCheck, DesignError> {
+    let mut real_part = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut lmi_margin = f64::NEG_INFINITY;
+    let mut fastest_mode = 0.0f64;
+    for k in polytope.grid(grid_points) {
+        let eigs = error_matrix(k).complex_eigenvalues();
+        fastest_mode = eigs.iter().map(|l| l.norm()).fold(fastest_mode, f64::max);
+        let (lo, hi) = eigs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
+                (lo.min(l.re), hi.max(l.re))
+            });
+        real_part = (real_part.0.min(lo), real_part.1.max(hi));
+        lmi_margin = lmi_margin.max(decay_lmi(k));
+        // Between the vertices only the normalised form is guaranteed the rate γ; the paper form
+        // must at least be stable there, and its grid margin is reported.
+        let (ok, allowed) = match form {
+            ObserverForm::Normalized | ObserverForm::Instrumented => {
+                (hi <= -gamma, format!("real part <= -{gamma}"))
+            }
+            ObserverForm::Paper => (hi < 0.0, "real part < 0".to_string()),
+        };
+        if !ok {
+            return Err(DesignError::Check(Check {
+                design: "observer",
+                check: "error dynamics on the grid".into(),
+                at: format!("k = {k} N/m"),
+                value: hi,
+                allowed,
+            }));
+        }
+    }
+    Ok(GridCheck {
+        real_part,
+        lmi_margin,
+        fastest_mode,
+    })
+}
+
+/// Every error eigenvalue at the two vertices decays at least at γ.
+fn check_vertex_decay(
+    vertex_eigenvalues: &[Vec<[f64; 2]>; 2],
+    polytope: &Polytope,
+    gamma: f64,
+) -> Result<(), DesignError> {
+    for (i, eigs) in vertex_eigenvalues.iter().enumerate() {
+        let hi = real_range(eigs).1;
+        if hi > -gamma {
+            return Err(DesignError::Check(Check {
+                design: "observer",
+                check: "error decay rate at the vertex".into(),
+                at: format!("vertex {} (k = {} N/m)", i + 1, polytope.vertex(i)),
+                value: hi,
+                allowed: format!("real part <= -{gamma}"),
+            }));
+        }
+    }
+    Ok(())
 }
 
 /// Smallest eigenvalue the observer LMI demands of P_s (scaled coordinates, where P_s is of

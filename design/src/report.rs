@@ -127,20 +127,6 @@ impl DesignReport {
     /// A readable report for the terminal.
     pub fn to_text(&self) -> String {
         let mut s = String::new();
-        let c = &self.controller;
-        let o = &self.observer;
-        let eig = |v: &[[f64; 2]]| {
-            v.iter()
-                .map(|[re, im]| {
-                    if *im == 0.0 {
-                        format!("{re:.3}")
-                    } else {
-                        format!("{re:.3}{im:+.3}i")
-                    }
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
         let _ = writeln!(
             s,
             "design of {} (OpenBLAS kernel {})",
@@ -151,6 +137,18 @@ impl DesignReport {
             "  polytope       k in [{}, {}] N/m, checks on {} grid points",
             self.k_min, self.k_max, self.grid_points
         );
+        self.controller_text(&mut s);
+        self.observer_text(&mut s);
+        let _ = writeln!(
+            s,
+            "solve time      {:.2} ms (both designs, with checks)",
+            self.solve_ms
+        );
+        s
+    }
+
+    fn controller_text(&self, s: &mut String) {
+        let c = &self.controller;
         let _ = writeln!(
             s,
             "controller (LMIs 10, alpha = {}, beta = {})",
@@ -200,7 +198,7 @@ impl DesignReport {
             );
         }
         for (i, v) in c.vertex_eigenvalues.iter().enumerate() {
-            let _ = writeln!(s, "  eig @ vertex {} {}", i + 1, eig(v));
+            let _ = writeln!(s, "  eig @ vertex {} {}", i + 1, eigenvalue_list(v));
         }
         let _ = writeln!(
             s,
@@ -210,6 +208,10 @@ impl DesignReport {
         for m in &c.lmi_margins {
             let _ = writeln!(s, "  {:<44} {:+.3e}  ({})", m.name, m.value, m.required);
         }
+    }
+
+    fn observer_text(&self, s: &mut String) {
+        let o = &self.observer;
         let _ = writeln!(
             s,
             "observer (LMIs 14, gamma = {}, form {})",
@@ -246,7 +248,7 @@ impl DesignReport {
             }
         }
         for (i, v) in o.vertex_eigenvalues.iter().enumerate() {
-            let _ = writeln!(s, "  eig @ vertex {} {}", i + 1, eig(v));
+            let _ = writeln!(s, "  eig @ vertex {} {}", i + 1, eigenvalue_list(v));
         }
         let _ = writeln!(
             s,
@@ -267,11 +269,19 @@ impl DesignReport {
         for m in &o.lmi_margins {
             let _ = writeln!(s, "  {:<44} {:+.3e}  ({})", m.name, m.value, m.required);
         }
-        let _ = writeln!(
-            s,
-            "solve time      {:.2} ms (both designs, with checks)",
-            self.solve_ms
-        );
-        s
     }
+}
+
+/// Eigenvalues as `re` or `re±imi`, comma-separated.
+fn eigenvalue_list(v: &[[f64; 2]]) -> String {
+    v.iter()
+        .map(|[re, im]| {
+            if *im == 0.0 {
+                format!("{re:.3}")
+            } else {
+                format!("{re:.3}{im:+.3}i")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }

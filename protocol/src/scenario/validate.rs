@@ -9,6 +9,16 @@ impl Scenario {
     /// Checks every value against its allowed range.
     pub fn validate(&self, file: &Path) -> Result<(), ScenarioError> {
         let check = Checker { file };
+        self.validate_pantograph(&check)?;
+        self.validate_catenary(&check)?;
+        self.validate_train(&check)?;
+        self.validate_controller_and_observer(&check)?;
+        self.validate_actuator_and_sensors(&check)?;
+        self.validate_simulation(&check)
+    }
+
+    /// `[pantograph]`: masses and stiffness > 0, dampings ≥ 0, a finite start.
+    fn validate_pantograph(&self, check: &Checker) -> Result<(), ScenarioError> {
         let p = &self.pantograph;
         check.positive("pantograph.m1", p.m1, "kg")?;
         check.non_negative("pantograph.b1", p.b1, "N s/m")?;
@@ -16,48 +26,18 @@ impl Scenario {
         check.positive("pantograph.m2", p.m2, "kg")?;
         check.non_negative("pantograph.b2", p.b2, "N s/m")?;
         check.finite_array("pantograph.initial_state", &p.initial_state)?;
+        Ok(())
+    }
 
+    /// `[catenary]`: the keys each model needs and refuses.
+    fn validate_catenary(&self, check: &Checker) -> Result<(), ScenarioError> {
         let c = &self.catenary;
         if let Some(k0) = c.k0 {
             check.positive("catenary.K0", k0, "N/m")?;
         }
         match c.model {
             CatenaryModel::TwoStiffness => {
-                for (key, present) in [
-                    ("catenary.K0", c.k0.is_some()),
-                    ("catenary.v", c.v.is_some()),
-                    ("catenary.span", c.span.is_some()),
-                ] {
-                    if !present {
-                        return Err(check.invalid(key, "required for model = \"two-stiffness\""));
-                    }
-                }
-                for (key, present, models) in [
-                    (
-                        "catenary.map",
-                        c.map.is_some() || c.map_data.is_some(),
-                        "\"spatial-map\"",
-                    ),
-                    (
-                        "catenary.fe",
-                        c.fe.is_some() || c.fe_data.is_some(),
-                        "\"finite-element\"",
-                    ),
-                    (
-                        "catenary.bounds_margin",
-                        c.bounds_margin.is_some(),
-                        "\"spatial-map\" or \"finite-element\"",
-                    ),
-                ] {
-                    if present {
-                        return Err(check.invalid(key, &format!("only for model = {models}")));
-                    }
-                }
-                let v = c.v.unwrap_or(0.0);
-                if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-                    return Err(check.range("catenary.v", v, "0 <= v < 1 (dimensionless)"));
-                }
-                check.positive("catenary.span", c.span.unwrap_or(0.0), "m")?;
+                self.validate_two_stiffness(check)?;
             }
             CatenaryModel::SpatialMap => {
                 if c.map.is_none() {
@@ -69,43 +49,95 @@ impl Scenario {
                 if c.fe.is_some() || c.fe_data.is_some() {
                     return Err(check.invalid("catenary.fe", "only for model = \"finite-element\""));
                 }
-                self.validate_route_model(&check, "a map has its own spans")?;
+                self.validate_route_model(check, "a map has its own spans")?;
             }
             CatenaryModel::FiniteElement => {
-                if c.fe.is_none() {
-                    return Err(check.invalid(
-                        "catenary.fe",
-                        "required for model = \"finite-element\" (a catenary-fe TOML file, e.g. \"en50318/catenary.toml\")",
-                    ));
-                }
-                if c.map.is_some() || c.map_data.is_some() {
-                    return Err(check.invalid("catenary.map", "only for model = \"spatial-map\""));
-                }
-                if c.contact == ContactModel::Unilateral {
-                    return Err(check.invalid(
-                        "catenary.contact",
-                        "not for model = \"finite-element\": its contact is always the FE model's unilateral penalty spring (leave the key out)",
-                    ));
-                }
-                self.validate_route_model(&check, "the finite-element line has its own spans")?;
-                if let Some(i) = self.pantograph.initial_state.iter().position(|&x| x != 0.0) {
-                    return Err(check.range(
-                        &format!("pantograph.initial_state[{i}]"),
-                        self.pantograph.initial_state[i],
-                        "0 for model = \"finite-element\" (it starts at its static equilibrium under the static uplift controller.target_force)",
-                    ));
-                }
-                let f = self.controller.target_force;
-                if !(f.is_finite() && f > 0.0) {
-                    return Err(check.range(
-                        "controller.target_force",
-                        f,
-                        "a finite number > 0 (N) for model = \"finite-element\": it is the static uplift the pantograph starts in contact with",
-                    ));
-                }
+                self.validate_finite_element(check)?;
             }
         }
+        Ok(())
+    }
 
+    /// `model = "two-stiffness"`: its three keys, none of the other models'.
+    fn validate_two_stiffness(&self, check: &Checker) -> Result<(), ScenarioError> {
+        let c = &self.catenary;
+        for (key, present) in [
+            ("catenary.K0", c.k0.is_some()),
+            ("catenary.v", c.v.is_some()),
+            ("catenary.span", c.span.is_some()),
+        ] {
+            if !present {
+                return Err(check.invalid(key, "required for model = \"two-stiffness\""));
+            }
+        }
+        for (key, present, models) in [
+            (
+                "catenary.map",
+                c.map.is_some() || c.map_data.is_some(),
+                "\"spatial-map\"",
+            ),
+            (
+                "catenary.fe",
+                c.fe.is_some() || c.fe_data.is_some(),
+                "\"finite-element\"",
+            ),
+            (
+                "catenary.bounds_margin",
+                c.bounds_margin.is_some(),
+                "\"spatial-map\" or \"finite-element\"",
+            ),
+        ] {
+            if present {
+                return Err(check.invalid(key, &format!("only for model = {models}")));
+            }
+        }
+        let v = c.v.unwrap_or(0.0);
+        if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+            return Err(check.range("catenary.v", v, "0 <= v < 1 (dimensionless)"));
+        }
+        check.positive("catenary.span", c.span.unwrap_or(0.0), "m")?;
+        Ok(())
+    }
+
+    /// `model = "finite-element"`: its file, no map, its own contact and start.
+    fn validate_finite_element(&self, check: &Checker) -> Result<(), ScenarioError> {
+        let c = &self.catenary;
+        if c.fe.is_none() {
+            return Err(check.invalid(
+                "catenary.fe",
+                "required for model = \"finite-element\" (a catenary-fe TOML file, e.g. \"en50318/catenary.toml\")",
+            ));
+        }
+        if c.map.is_some() || c.map_data.is_some() {
+            return Err(check.invalid("catenary.map", "only for model = \"spatial-map\""));
+        }
+        if c.contact == ContactModel::Unilateral {
+            return Err(check.invalid(
+                "catenary.contact",
+                "not for model = \"finite-element\": its contact is always the FE model's unilateral penalty spring (leave the key out)",
+            ));
+        }
+        self.validate_route_model(check, "the finite-element line has its own spans")?;
+        if let Some(i) = self.pantograph.initial_state.iter().position(|&x| x != 0.0) {
+            return Err(check.range(
+                &format!("pantograph.initial_state[{i}]"),
+                self.pantograph.initial_state[i],
+                "0 for model = \"finite-element\" (it starts at its static equilibrium under the static uplift controller.target_force)",
+            ));
+        }
+        let f = self.controller.target_force;
+        if !(f.is_finite() && f > 0.0) {
+            return Err(check.range(
+                "controller.target_force",
+                f,
+                "a finite number > 0 (N) for model = \"finite-element\": it is the static uplift the pantograph starts in contact with",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `[train]`: one constant speed, or a profile of increasing points.
+    fn validate_train(&self, check: &Checker) -> Result<(), ScenarioError> {
         let t = &self.train;
         match (t.speed_kmh, t.speed_profile, &t.speed_points) {
             (Some(v), None, None) => check.non_negative("train.speed_kmh", v, "km/h")?,
@@ -143,7 +175,11 @@ impl Scenario {
                 ))
             }
         }
+        Ok(())
+    }
 
+    /// `[controller]` and `[observer]`: the pole region, the target, the decay rate.
+    fn validate_controller_and_observer(&self, check: &Checker) -> Result<(), ScenarioError> {
         let k = &self.controller;
         check.non_negative("controller.alpha", k.alpha, "1/s")?;
         check.positive("controller.beta", k.beta, "1/s")?;
@@ -159,8 +195,11 @@ impl Scenario {
         let o = &self.observer;
         check.non_negative("observer.gamma", o.gamma, "1/s")?;
         check.finite_array("observer.initial_estimate", &o.initial_estimate)?;
-        self.validate_actuator_and_sensors(&check)?;
+        Ok(())
+    }
 
+    /// `[simulation]` and `[plant]`: a whole number of steps, the window inside the run.
+    fn validate_simulation(&self, check: &Checker) -> Result<(), ScenarioError> {
         let s = &self.simulation;
         check.positive("simulation.step", s.step, "s")?;
         check.positive("simulation.duration", s.duration, "s")?;
