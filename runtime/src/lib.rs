@@ -13,6 +13,7 @@
 //! still in flight), then answers `Ready`. `Control::START` begins the run.
 
 mod args;
+pub mod cli;
 mod envelope;
 mod error;
 mod handshake;
