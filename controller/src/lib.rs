@@ -120,20 +120,7 @@ impl CoSimulation for Controller {
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
-        if self.lifecycle != LifecycleState::StepMode {
-            return Err(StepError::WrongState {
-                participant: NAME,
-                call: "do_step",
-                state: self.lifecycle.name(),
-            });
-        }
-        if step != self.step {
-            return Err(StepError::WrongStep {
-                participant: NAME,
-                expected: self.step,
-                got: step,
-            });
-        }
+        self.require_step(step, self.step)?;
         let next = self.integral_now();
         if !next.is_finite() {
             return Err(StepError::NonFinite {

@@ -290,20 +290,7 @@ impl CoSimulation for Plant {
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
-        if self.lifecycle != LifecycleState::StepMode {
-            return Err(StepError::WrongState {
-                participant: NAME,
-                call: "do_step",
-                state: self.lifecycle.name(),
-            });
-        }
-        if step != self.step {
-            return Err(StepError::WrongStep {
-                participant: NAME,
-                expected: self.step,
-                got: step,
-            });
-        }
+        self.require_step(step, self.step)?;
         if let Some(fe) = self.fe.as_mut() {
             if let Some(e) = self.fe_error.clone() {
                 return Err(e);

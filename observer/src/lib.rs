@@ -262,20 +262,7 @@ impl CoSimulation for Observer {
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
-        if self.lifecycle != LifecycleState::StepMode {
-            return Err(StepError::WrongState {
-                participant: NAME,
-                call: "do_step",
-                state: self.lifecycle.name(),
-            });
-        }
-        if step != self.step {
-            return Err(StepError::WrongStep {
-                participant: NAME,
-                expected: self.step,
-                got: step,
-            });
-        }
+        self.require_step(step, self.step)?;
         let (now, actuator) = self.pending.take().unwrap_or_else(|| self.now());
         if !now.iter().all(|x| x.is_finite()) {
             return Err(StepError::NonFinite {

@@ -73,6 +73,21 @@ pub trait CoSimulation {
         self.exit_initialization_mode()
     }
 
+    /// The checks every `do_step` starts with: the unit is in step mode and `step` is its
+    /// current communication point `current`.
+    fn require_step(&self, step: u64, current: u64) -> Result<(), StepError> {
+        self.require(LifecycleState::StepMode, "do_step")?;
+        if step == current {
+            Ok(())
+        } else {
+            Err(StepError::WrongStep {
+                participant: self.name(),
+                expected: current,
+                got: step,
+            })
+        }
+    }
+
     fn require(&self, state: LifecycleState, call: &'static str) -> Result<(), StepError> {
         if self.lifecycle() == state {
             Ok(())
