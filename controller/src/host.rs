@@ -6,7 +6,7 @@ use protocol::schedule;
 use protocol::wire::{self, pb, Role};
 use protocol::{CoSimulation, Snapshot};
 use runtime::host::{Fault, HostedUnit, Received};
-use runtime::{Link, RuntimeError, ZenohArgs};
+use runtime::{RuntimeError, ZenohArgs};
 
 use crate::Controller;
 
@@ -44,10 +44,7 @@ impl HostedUnit for Hosted {
     }
 
     fn step(&mut self, k: u64, _t: f64, _received: &Received) -> Result<(), Fault> {
-        self.controller.do_step(k).map_err(|e| Fault::Unit {
-            message: e.to_string(),
-            error: e.into(),
-        })
+        runtime::host::step_unit(&mut self.controller, k)
     }
 
     fn checkpoint(&self) -> Option<Vec<f64>> {
@@ -61,21 +58,13 @@ impl HostedUnit for Hosted {
 
 /// Joins a run as the controller and steps it to the end.
 pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
-    let mut link = Link::open(args, Role::Controller)?;
-    link.announce()?;
-    let inst = link.instantiation()?;
-    let scenario = &inst.scenario;
-    let mut controller = Controller::new(scenario, inst.controller);
-    controller.initialize()?;
-    if let Some(r) = &inst.resume {
-        if let Err(e) = controller.set_state(&r.state) {
-            return Err(link.refuse(&e.to_string()));
-        }
-    }
+    let (link, inst, controller) = runtime::host::join(args, Role::Controller, |inst| {
+        Controller::new(&inst.scenario, inst.controller)
+    })?;
     let mut hosted = Hosted {
         controller,
-        force_sensor: scenario.force_sensor_index(),
-        sensors: scenario.sensor_list().len(),
+        force_sensor: inst.scenario.force_sensor_index(),
+        sensors: inst.scenario.sensor_list().len(),
     };
     runtime::host::step_to_end(link, &inst, &mut hosted)
 }

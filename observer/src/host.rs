@@ -9,7 +9,7 @@ use protocol::schedule;
 use protocol::wire::{self, pb, Role};
 use protocol::{CoSimulation, Snapshot};
 use runtime::host::{Fault, HostedUnit, Received};
-use runtime::{Link, RuntimeError, ZenohArgs};
+use runtime::{RuntimeError, ZenohArgs};
 
 use crate::Observer;
 
@@ -42,10 +42,7 @@ impl HostedUnit for Hosted {
     }
 
     fn step(&mut self, k: u64, _t: f64, _received: &Received) -> Result<(), Fault> {
-        self.observer.do_step(k).map_err(|e| Fault::Unit {
-            message: e.to_string(),
-            error: e.into(),
-        })
+        runtime::host::step_unit(&mut self.observer, k)
     }
 
     fn checkpoint(&self) -> Option<Vec<f64>> {
@@ -59,22 +56,19 @@ impl HostedUnit for Hosted {
 
 /// Joins a run as the observer and steps it to the end.
 pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
-    let mut link = Link::open(args, Role::Observer)?;
-    link.announce()?;
-    let inst = link.instantiation()?;
-    let scenario = &inst.scenario;
-    let polytope = Polytope::new(inst.k_min, inst.k_max);
-    let mut observer = Observer::new(scenario, polytope, inst.observer, inst.observer_substeps);
-    observer.initialize()?;
-    if let Some(r) = &inst.resume {
-        if let Err(e) = observer.set_state(&r.state) {
-            return Err(link.refuse(&e.to_string()));
-        }
-    }
+    let (link, inst, observer) = runtime::host::join(args, Role::Observer, |inst| {
+        let polytope = Polytope::new(inst.k_min, inst.k_max);
+        Observer::new(
+            &inst.scenario,
+            polytope,
+            inst.observer,
+            inst.observer_substeps,
+        )
+    })?;
     let mut hosted = Hosted {
         observer,
-        force_sensor: scenario.force_sensor_index(),
-        sensors: scenario.sensor_list().len(),
+        force_sensor: inst.scenario.force_sensor_index(),
+        sensors: inst.scenario.sensor_list().len(),
     };
     runtime::host::step_to_end(link, &inst, &mut hosted)
 }

@@ -11,8 +11,9 @@
 
 use protocol::schedule::{self, Need};
 use protocol::wire::{self, keys, pb, Instantiation, Role};
+use protocol::{CoSimulation, Snapshot};
 
-use crate::{Link, RuntimeError};
+use crate::{Link, RuntimeError, ZenohArgs};
 
 /// The step messages a unit's inputs of point k are made of: those its stage needs at k
 /// (None where the need does not exist at k, e.g. u_k−1 at the run's first step).
@@ -84,6 +85,35 @@ pub trait HostedUnit {
     fn checkpoint(&self) -> Option<Vec<f64>>;
     /// The end of the run.
     fn terminate(&mut self) -> Result<(), RuntimeError>;
+}
+
+/// Joins a run as `role` and makes its unit from the instantiation: initialised and, on a
+/// resumed run, at the checkpoint's state (a state the unit refuses is answered as a refusal,
+/// so the orchestrator names it).
+pub fn join<U: CoSimulation + Snapshot>(
+    args: &ZenohArgs,
+    role: Role,
+    make: impl FnOnce(&Instantiation) -> U,
+) -> Result<(Link, Instantiation, U), RuntimeError> {
+    let mut link = Link::open(args, role)?;
+    link.announce()?;
+    let inst = link.instantiation()?;
+    let mut unit = make(&inst);
+    unit.initialize()?;
+    if let Some(r) = &inst.resume {
+        if let Err(e) = unit.set_state(&r.state) {
+            return Err(link.refuse(&e.to_string()));
+        }
+    }
+    Ok((link, inst, unit))
+}
+
+/// A unit's step as the host runs it: its failure is reported to the run with its own text.
+pub fn step_unit<U: CoSimulation>(unit: &mut U, k: u64) -> Result<(), Fault> {
+    unit.do_step(k).map_err(|e| Fault::Unit {
+        message: e.to_string(),
+        error: e.into(),
+    })
 }
 
 /// One need as the host waits for it: the key, the timeout's name for it.
