@@ -17,6 +17,7 @@ pub mod rest;
 pub mod resume;
 pub mod sampled;
 pub mod scene;
+pub mod sink;
 pub mod socket_ring;
 pub mod structure;
 pub mod summary;
@@ -186,53 +187,15 @@ pub fn prepare(path: &Path) -> Result<Prepared, OrchestratorError> {
     Ok(Prepared::solved(path, scenario, design))
 }
 
-/// Runs a prepared scenario in-process, writing the CSV if asked; returns the run summary.
+/// Runs a prepared scenario in-process, writing the CSV if asked; returns the run summary
+/// ([`resume::run_in_process`] with the default plan: no checkpoints, from the first step).
 pub fn run_in_process(
     prepared: &Prepared,
     csv: Option<&Path>,
-    mut recorder: Option<&mut record::Recorder>,
-    mut progress: impl FnMut(u64),
+    recorder: Option<&mut record::Recorder>,
+    progress: impl FnMut(u64),
 ) -> Result<Summary, OrchestratorError> {
-    let h = prepared.scenario.simulation.step;
-    let gains = prepared.gains;
-    let mut engine = Engine::new(&prepared.scenario, &gains)?;
-    let mut writer = csv.map(csv::CsvWriter::create).transpose()?;
-    let mut summary = SummaryBuilder::new(&prepared.scenario)
-        .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max);
-    let mut write_error = None;
-    if let Some(r) = recorder.as_mut() {
-        // The same handshake record as a distributed run (its run id says where it ran).
-        let i = distributed::instantiation("in-process", &prepared.scenario, &gains);
-        r.message("/instantiate", 0, &protocol::wire::encode(&i.to_message()))?;
-    }
-    engine.run(|sample| {
-        summary.add(sample);
-        if let (Some(w), None) = (writer.as_mut(), &write_error) {
-            if let Err(e) = w.write(sample) {
-                write_error = Some(e);
-            }
-        }
-        if let (Some(r), None) = (recorder.as_mut(), &write_error) {
-            for (topic, bytes) in record::step_messages(sample, h) {
-                if let Err(e) = r.message(topic, sample.step, &bytes) {
-                    write_error = Some(e);
-                }
-            }
-            if let Err(e) = r.scene(sample) {
-                write_error = Some(e);
-            }
-        }
-        if sample.step % 1024 == 0 {
-            progress(sample.step);
-        }
-    })?;
-    if let Some(e) = write_error {
-        return Err(e);
-    }
-    if let Some(w) = writer {
-        w.finish()?;
-    }
-    Ok(summary.finish())
+    resume::run_in_process(prepared, &resume::Plan::default(), csv, recorder, progress)
 }
 
 /// The scenario's file stem, for reports and default output names.

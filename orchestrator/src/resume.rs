@@ -22,13 +22,13 @@ use std::path::{Path, PathBuf};
 use protocol::wire::{self, keys, pb, Instantiation, ResumePoint, Role};
 use runtime::{Link, RuntimeError};
 
-use crate::csv::CsvWriter;
 use crate::distributed::{self, Participants};
 use crate::engine::{Engine, States};
 use crate::record::{checkpoint_topic, Recorder, RecordingInfo};
 use crate::recorded::{DesignSource, ResolveCheck};
 use crate::recording::Recording;
-use crate::summary::{Summary, SummaryBuilder};
+use crate::sink::RowSink;
+use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
 
 /// Where a resumed run starts: the checkpoint's step and the participants' states there.
@@ -107,26 +107,23 @@ fn checkpoint_message(step: u64, role: Role, state: &[f64]) -> Vec<u8> {
     })
 }
 
-/// Shared by the engine's two callbacks: where samples and checkpoints go.
-struct Sink<'a> {
-    recorder: Option<&'a mut Recorder>,
-    writer: Option<CsvWriter>,
-    summary: SummaryBuilder,
+/// Shared by the engine's two callbacks: where rows and checkpoints go, and the first error
+/// (after which nothing more is written, and the run returns it).
+struct Sink<'r, P: FnMut(u64)> {
+    rows: RowSink<'r, P>,
     error: Option<OrchestratorError>,
 }
 
-/// [`crate::run_in_process`] with a plan: checkpoints recorded, or resumed from one. A plain
-/// plan runs exactly that function.
+/// Runs a prepared scenario in-process, as `plan` says: checkpoints recorded, or resumed from
+/// one (the default plan: neither). Its rows go to the CSV if asked and, with its step messages
+/// and checkpoints, to the recording; returns the run summary.
 pub fn run_in_process(
     prepared: &Prepared,
     plan: &Plan,
     csv: Option<&Path>,
     mut recorder: Option<&mut Recorder>,
-    mut progress: impl FnMut(u64),
+    progress: impl FnMut(u64),
 ) -> Result<Summary, OrchestratorError> {
-    if *plan == Plan::default() {
-        return crate::run_in_process(prepared, csv, recorder, progress);
-    }
     let scenario = &prepared.scenario;
     let h = scenario.simulation.step;
     let gains = prepared.gains;
@@ -135,6 +132,7 @@ pub fn run_in_process(
         engine.resume_at(start.step, &start.states)?;
     }
     if let Some(r) = recorder.as_mut() {
+        // The same handshake record as a distributed run (its run id says where it ran).
         let i = plan.recorded(&distributed::instantiation("in-process", scenario, &gains));
         r.message(
             "/instantiate",
@@ -143,10 +141,7 @@ pub fn run_in_process(
         )?;
     }
     let sink = RefCell::new(Sink {
-        recorder,
-        writer: csv.map(CsvWriter::create).transpose()?,
-        summary: SummaryBuilder::new(scenario)
-            .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max),
+        rows: RowSink::new(scenario, &gains, csv, recorder, progress)?,
         error: None,
     });
     engine.run_checkpointed(
@@ -154,26 +149,21 @@ pub fn run_in_process(
         |sample| {
             let mut guard = sink.borrow_mut();
             let s = &mut *guard;
-            s.summary.add(sample);
             if s.error.is_some() {
                 return;
             }
-            let mut result = s.writer.as_mut().map_or(Ok(()), |w| w.write(sample));
-            if let (Ok(()), Some(r)) = (&result, s.recorder.as_mut()) {
-                result = crate::record::step_messages(sample, h)
+            let messages = match s.rows.recorder.as_mut() {
+                Some(r) => crate::record::step_messages(sample, h)
                     .iter()
-                    .try_for_each(|(topic, bytes)| r.message(topic, sample.step, bytes))
-                    .and_then(|()| r.scene(sample));
-            }
-            s.error = result.err();
-            if sample.step % 1024 == 0 {
-                progress(sample.step);
-            }
+                    .try_for_each(|(topic, bytes)| r.message(topic, sample.step, bytes)),
+                None => Ok(()),
+            };
+            s.error = messages.and_then(|()| s.rows.row(sample)).err();
         },
         |k, states| {
             let mut guard = sink.borrow_mut();
             let s = &mut *guard;
-            let (Some(r), None) = (s.recorder.as_mut(), &s.error) else {
+            let (Some(r), None) = (s.rows.recorder.as_mut(), &s.error) else {
                 return;
             };
             for (role, state) in Role::PARTICIPANTS.into_iter().zip(&states) {
@@ -186,13 +176,10 @@ pub fn run_in_process(
         },
     )?;
     let sink = sink.into_inner();
-    if let Some(e) = sink.error {
-        return Err(e);
+    match sink.error {
+        Some(e) => Err(e),
+        None => sink.rows.finish(),
     }
-    if let Some(w) = sink.writer {
-        w.finish()?;
-    }
-    Ok(sink.summary.finish())
 }
 
 /// Takes each participant's checkpoint of step `k` off the link and records it verbatim (the

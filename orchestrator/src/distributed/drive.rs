@@ -9,11 +9,10 @@ use protocol::wire::{self, keys, pb, Rejection, Role, PROTOCOL_VERSION};
 use runtime::{Link, RejectCounts, RuntimeError, ZenohArgs};
 
 use super::instantiation;
-use crate::csv::CsvWriter;
 use crate::engine::{Gains, Sample};
 use crate::record::Recorder;
 use crate::resume::Plan;
-use crate::summary::{Summary, SummaryBuilder};
+use crate::sink::RowSink;
 use crate::Prepared;
 
 /// Steps of outputs the orchestrator takes per wake-up.
@@ -22,10 +21,14 @@ const BULK_STEPS: usize = 64;
 /// How long to wait for an answer before repeating a handshake message.
 const RETRY: Duration = Duration::from_millis(500);
 
-pub(super) type Rows<'a> = &'a mut Option<CsvWriter>;
-
-/// What a driven run returns: its summary, the participants' hosts, and the seconds spent stepping.
-pub(super) type Driven = (Summary, Hosts, f64);
+/// What a driven run returns besides its rows (in the sink): the participants' hosts, the
+/// seconds spent stepping, the messages it ignored by kind, the participants it refused.
+pub(super) struct Driven {
+    pub hosts: Hosts,
+    pub stepping_seconds: f64,
+    pub ignored: [u64; Rejection::COUNT],
+    pub refused: Vec<String>,
+}
 
 /// Each participant's role and the host its Ready names.
 pub(super) type Hosts = Vec<(Role, String)>;
@@ -38,20 +41,13 @@ pub(super) struct RunSpec<'a> {
     pub plan: &'a Plan,
 }
 
-/// Where a run's rows and messages go.
-pub(super) struct Sinks<'a, 'r, P: FnMut(u64)> {
-    pub writer: Rows<'a>,
-    pub recorder: &'a mut Option<&'r mut Recorder>,
-    pub progress: &'a mut P,
-}
-
 /// Drives run `run` from the first subscription to the last step.
 pub(super) fn drive<P: FnMut(u64)>(
     link: &mut Link,
     spec: &RunSpec<'_>,
     args: &ZenohArgs,
     wait_alive: bool,
-    sinks: Sinks<'_, '_, P>,
+    sink: &mut RowSink<'_, P>,
 ) -> Result<Driven, RuntimeError> {
     let RunSpec {
         run,
@@ -74,13 +70,13 @@ pub(super) fn drive<P: FnMut(u64)>(
     let base = instantiation(run, scenario, gains);
     let messages = plan.messages(&base);
     let recorded = wire::encode(&plan.recorded(&base).to_message());
-    record(sinks.recorder, "/instantiate", start, &recorded)?;
+    record(&mut sink.recorder, "/instantiate", start, &recorded)?;
     link.declare_token(&keys::subscribed(run, Role::Orchestrator))?;
-    let (hosts, holders) = instantiate(link, run, &messages, timeout, sinks.recorder, start)?;
+    let (hosts, holders) = instantiate(link, run, &messages, timeout, &mut sink.recorder, start)?;
     link.guard(&holders);
     let mut refused = Vec::new();
     refuse_claimants(link, run, &holders, &recorded, &mut refused)?;
-    start_run(link, run, timeout, sinks.recorder, start)?;
+    start_run(link, run, timeout, &mut sink.recorder, start)?;
     let started = Instant::now();
     link.start_stepping();
     let claimants = Claimants {
@@ -88,11 +84,13 @@ pub(super) fn drive<P: FnMut(u64)>(
         message: &recorded,
         refused: &mut refused,
     };
-    let summary = collect(link, spec, &outputs, claimants, sinks)?;
-    let mut summary = summary.finish();
-    summary.ignored_messages = ignored(link, &audit);
-    summary.refused_participants = refused;
-    Ok((summary, hosts, started.elapsed().as_secs_f64()))
+    collect(link, spec, &outputs, claimants, sink)?;
+    Ok(Driven {
+        hosts,
+        stepping_seconds: started.elapsed().as_secs_f64(),
+        ignored: ignored(link, &audit),
+        refused,
+    })
 }
 
 /// The run's subscriptions, all declared before anything is sent: the outputs (in bulk: the
@@ -275,17 +273,9 @@ fn collect<P: FnMut(u64)>(
     spec: &RunSpec<'_>,
     outputs: &[String],
     claimants: Claimants<'_>,
-    sinks: Sinks<'_, '_, P>,
-) -> Result<SummaryBuilder, RuntimeError> {
+    sink: &mut RowSink<'_, P>,
+) -> Result<(), RuntimeError> {
     let (run, scenario, plan) = (spec.run, &spec.prepared.scenario, spec.plan);
-    let Sinks {
-        writer,
-        recorder,
-        progress,
-    } = sinks;
-    let polytope = spec.gains.polytope;
-    let mut summary =
-        SummaryBuilder::new(scenario).with_design_bounds(polytope.k_min, polytope.k_max);
     let (n, h, every) = (
         scenario.steps(),
         scenario.simulation.step,
@@ -295,24 +285,14 @@ fn collect<P: FnMut(u64)>(
     let mut failed: Option<RuntimeError> = None;
     let mut last_complete = Instant::now();
     for k in plan.start_step()..=n {
-        let sample = step_sample(link, outputs, k, h, &mut failed, recorder)
+        let sample = step_sample(link, outputs, k, h, &mut failed, &mut sink.recorder)
             .map_err(|e| noticed(e, last_complete))?;
         if wire::is_checkpoint(every, k, n) {
-            crate::resume::record_checkpoints(link, run, k, recorder)
+            crate::resume::record_checkpoints(link, run, k, &mut sink.recorder)
                 .map_err(|e| during_step(e, k))?;
         }
-        if let Some(r) = recorder.as_mut() {
-            r.scene(&sample)
-                .map_err(|e| RuntimeError::Output(e.to_string()))?;
-        }
-        summary.add(&sample);
-        if let Some(w) = writer.as_mut() {
-            w.write(&sample)
-                .map_err(|e| RuntimeError::Output(e.to_string()))?;
-        }
-        if k % 1024 == 0 {
-            progress(k);
-        }
+        sink.row(&sample)
+            .map_err(|e| RuntimeError::Output(e.to_string()))?;
         if failed.is_none() {
             refuse_claimants(
                 link,
@@ -324,7 +304,7 @@ fn collect<P: FnMut(u64)>(
             last_complete = Instant::now();
         }
     }
-    Ok(summary)
+    Ok(())
 }
 
 /// Step k's three outputs, recorded verbatim, as the row the engine assembles.

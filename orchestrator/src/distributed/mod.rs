@@ -18,16 +18,16 @@ use protocol::wire::{pb, Instantiation, Role};
 use protocol::Scenario;
 use runtime::{Link, ZenohArgs};
 
-use crate::csv::CsvWriter;
 use crate::engine::Gains;
 use crate::record::Recorder;
 use crate::resume::Plan;
+use crate::sink::RowSink;
 use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
 
 mod drive;
 
-use drive::{during_step, RunSpec, Sinks, UNKNOWN_STEP};
+use drive::{during_step, RunSpec, UNKNOWN_STEP};
 
 /// How to reach the participants.
 #[derive(Debug, Clone)]
@@ -230,12 +230,12 @@ pub fn run_planned(
     participants: &Participants,
     plan: &Plan,
     csv: Option<&Path>,
-    mut recorder: Option<&mut Recorder>,
-    mut progress: impl FnMut(u64),
+    recorder: Option<&mut Recorder>,
+    progress: impl FnMut(u64),
 ) -> Result<DistributedRun, OrchestratorError> {
     let scenario = &prepared.scenario;
     let gains = prepared.gains;
-    let mut writer = csv.map(CsvWriter::create).transpose()?;
+    let mut sink = RowSink::new(scenario, &gains, csv, recorder, progress)?;
 
     // The orchestrator's session is up (and its port bound) before any child starts.
     let services = matches!(participants, Participants::Services(_));
@@ -280,19 +280,9 @@ pub fn run_planned(
         gains: &gains,
         plan,
     };
-    let result = drive::drive(
-        &mut link,
-        &spec,
-        &args,
-        !services,
-        Sinks {
-            writer: &mut writer,
-            recorder: &mut recorder,
-            progress: &mut progress,
-        },
-    );
+    let result = drive::drive(&mut link, &spec, &args, !services, &mut sink);
     match result {
-        Ok((summary, hosts, stepping_seconds)) => {
+        Ok(driven) => {
             // Normal end: participants leave on TERMINATE.
             let _ = link.control(pb::control::Command::Terminate, "");
             if let Some(children) = children {
@@ -303,14 +293,14 @@ pub fn run_planned(
                 }
             }
             link.close();
-            if let Some(w) = writer {
-                w.finish()?;
-            }
+            let mut summary = sink.finish()?;
+            summary.ignored_messages = driven.ignored;
+            summary.refused_participants = driven.refused;
             Ok(DistributedRun {
                 summary,
-                hosts,
+                hosts: driven.hosts,
                 run_id,
-                stepping_seconds,
+                stepping_seconds: driven.stepping_seconds,
             })
         }
         Err(e) => {
