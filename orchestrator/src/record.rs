@@ -15,31 +15,46 @@ use protocol::wire::DESCRIPTOR_SET;
 
 use crate::OrchestratorError;
 
+/// The recording's topics, each defined here once (the README's "Recordings" section describes
+/// them).
+pub mod topic {
+    pub const PLANT_OUT: &str = "/plant/out";
+    pub const OBSERVER_OUT: &str = "/observer/out";
+    pub const CONTROLLER_OUT: &str = "/controller/out";
+    pub const INSTANTIATE: &str = "/instantiate";
+    pub const READY: &str = "/ready";
+    pub const CONTROL: &str = "/control";
+    pub const REFERENCE: &str = "/reference";
+    pub const CHECKPOINT_PLANT: &str = "/checkpoint/plant";
+    pub const CHECKPOINT_OBSERVER: &str = "/checkpoint/observer";
+    pub const CHECKPOINT_CONTROLLER: &str = "/checkpoint/controller";
+}
+
 /// Topics and their protobuf message types.
 pub const TOPICS: [(&str, &str); 10] = [
-    ("/plant/out", "pac.v1.PlantOutput"),
-    ("/observer/out", "pac.v1.ObserverOutput"),
-    ("/controller/out", "pac.v1.ControllerOutput"),
-    ("/instantiate", "pac.v1.Instantiate"),
-    ("/ready", "pac.v1.Ready"),
-    ("/control", "pac.v1.Control"),
-    ("/reference", "pac.v1.Reference"),
-    ("/checkpoint/plant", "pac.v1.Checkpoint"),
-    ("/checkpoint/observer", "pac.v1.Checkpoint"),
-    ("/checkpoint/controller", "pac.v1.Checkpoint"),
+    (topic::PLANT_OUT, "pac.v1.PlantOutput"),
+    (topic::OBSERVER_OUT, "pac.v1.ObserverOutput"),
+    (topic::CONTROLLER_OUT, "pac.v1.ControllerOutput"),
+    (topic::INSTANTIATE, "pac.v1.Instantiate"),
+    (topic::READY, "pac.v1.Ready"),
+    (topic::CONTROL, "pac.v1.Control"),
+    (topic::REFERENCE, "pac.v1.Reference"),
+    (topic::CHECKPOINT_PLANT, "pac.v1.Checkpoint"),
+    (topic::CHECKPOINT_OBSERVER, "pac.v1.Checkpoint"),
+    (topic::CHECKPOINT_CONTROLLER, "pac.v1.Checkpoint"),
 ];
 
 /// The checkpoint channel of a participant (docs/CHECKPOINT.md).
 pub fn checkpoint_topic(role: protocol::wire::Role) -> &'static str {
     match role {
-        protocol::wire::Role::Plant => "/checkpoint/plant",
-        protocol::wire::Role::Observer => "/checkpoint/observer",
-        _ => "/checkpoint/controller",
+        protocol::wire::Role::Plant => topic::CHECKPOINT_PLANT,
+        protocol::wire::Role::Observer => topic::CHECKPOINT_OBSERVER,
+        _ => topic::CHECKPOINT_CONTROLLER,
     }
 }
 
 /// The per-step channels (the same bytes in-process and distributed).
-pub const STEP_TOPICS: [&str; 3] = ["/plant/out", "/observer/out", "/controller/out"];
+pub const STEP_TOPICS: [&str; 3] = [topic::PLANT_OUT, topic::OBSERVER_OUT, topic::CONTROLLER_OUT];
 
 /// Uncompressed bytes per chunk: the bound on what a killed writer loses.
 pub const CHUNK_BYTES: u64 = 32 * 1024;
@@ -282,7 +297,7 @@ impl Recorder {
         });
         self.message(crate::scene::SCENE_TOPIC, s.step, &scene)?;
         self.message(crate::scene::TF_TOPIC, s.step, &tf)?;
-        self.message("/reference", s.step, &reference)
+        self.message(topic::REFERENCE, s.step, &reference)
     }
 
     /// Says that this run continues `recording` from its checkpoint of step `step`.
@@ -327,7 +342,7 @@ pub fn step_messages(s: &crate::engine::Sample, h: f64) -> [(&'static str, Vec<u
     let t = protocol::signals::time_of_step(0.0, h, s.step);
     [
         (
-            "/plant/out",
+            topic::PLANT_OUT,
             encode(&pb::PlantOutput {
                 step: s.step,
                 t,
@@ -340,7 +355,7 @@ pub fn step_messages(s: &crate::engine::Sample, h: f64) -> [(&'static str, Vec<u
             }),
         ),
         (
-            "/observer/out",
+            topic::OBSERVER_OUT,
             encode(&pb::ObserverOutput {
                 step: s.step,
                 t,
@@ -348,7 +363,7 @@ pub fn step_messages(s: &crate::engine::Sample, h: f64) -> [(&'static str, Vec<u
             }),
         ),
         (
-            "/controller/out",
+            topic::CONTROLLER_OUT,
             encode(&pb::ControllerOutput {
                 step: s.step,
                 t,

@@ -9,6 +9,7 @@ use protocol::wire::{self, pb};
 use protocol::Scenario;
 
 use crate::engine::Sample;
+use crate::record::topic;
 use crate::record::STEP_TOPICS;
 use crate::OrchestratorError;
 
@@ -99,7 +100,7 @@ impl Recording {
             // A killed writer leaves a truncated last chunk: keep what was readable.
             let Ok(message) = message else { break };
             let topic = message.channel.topic.as_str();
-            if topic == "/instantiate" && instantiate.is_none() {
+            if topic == topic::INSTANTIATE && instantiate.is_none() {
                 instantiate = Some(message.data.to_vec());
             } else if topic.starts_with("/checkpoint/") {
                 checkpoints
@@ -151,9 +152,9 @@ impl Recording {
         let n = self.complete_steps();
         let get = |topic: &str| self.steps.get(topic).map(Vec::as_slice).unwrap_or(&[]);
         let (plant, observer, controller) = (
-            get("/plant/out"),
-            get("/observer/out"),
-            get("/controller/out"),
+            get(topic::PLANT_OUT),
+            get(topic::OBSERVER_OUT),
+            get(topic::CONTROLLER_OUT),
         );
         let h = self.scenario.simulation.step;
         (0..n)
@@ -161,11 +162,11 @@ impl Recording {
                 let k = self.first_step as usize + i;
                 let e = |m: &str, err: wire::WireError| bad(&self.path, format!("{m}: {err}"));
                 let p: pb::PlantOutput =
-                    wire::decode(&plant[i]).map_err(|err| e("/plant/out", err))?;
+                    wire::decode(&plant[i]).map_err(|err| e(topic::PLANT_OUT, err))?;
                 let o: pb::ObserverOutput =
-                    wire::decode(&observer[i]).map_err(|err| e("/observer/out", err))?;
+                    wire::decode(&observer[i]).map_err(|err| e(topic::OBSERVER_OUT, err))?;
                 let c: pb::ControllerOutput =
-                    wire::decode(&controller[i]).map_err(|err| e("/controller/out", err))?;
+                    wire::decode(&controller[i]).map_err(|err| e(topic::CONTROLLER_OUT, err))?;
                 Sample::from_messages(k as u64, h, &p, &o, &c)
                     .map_err(|err| bad(&self.path, err.to_string()))
             })
@@ -176,8 +177,8 @@ impl Recording {
 /// The step number a step message carries.
 pub fn step_of(topic: &str, bytes: &[u8]) -> Result<u64, wire::WireError> {
     Ok(match topic {
-        "/plant/out" => wire::decode::<pb::PlantOutput>(bytes)?.step,
-        "/observer/out" => wire::decode::<pb::ObserverOutput>(bytes)?.step,
+        topic::PLANT_OUT => wire::decode::<pb::PlantOutput>(bytes)?.step,
+        topic::OBSERVER_OUT => wire::decode::<pb::ObserverOutput>(bytes)?.step,
         _ => wire::decode::<pb::ControllerOutput>(bytes)?.step,
     })
 }
@@ -185,9 +186,11 @@ pub fn step_of(topic: &str, bytes: &[u8]) -> Result<u64, wire::WireError> {
 /// A readable description of a step message, for difference reports.
 pub fn describe(topic: &str, bytes: &[u8]) -> String {
     let text = match topic {
-        "/plant/out" => wire::decode::<pb::PlantOutput>(bytes).map(|m| format!("{m:?}")),
-        "/observer/out" => wire::decode::<pb::ObserverOutput>(bytes).map(|m| format!("{m:?}")),
-        "/controller/out" => wire::decode::<pb::ControllerOutput>(bytes).map(|m| format!("{m:?}")),
+        topic::PLANT_OUT => wire::decode::<pb::PlantOutput>(bytes).map(|m| format!("{m:?}")),
+        topic::OBSERVER_OUT => wire::decode::<pb::ObserverOutput>(bytes).map(|m| format!("{m:?}")),
+        topic::CONTROLLER_OUT => {
+            wire::decode::<pb::ControllerOutput>(bytes).map(|m| format!("{m:?}"))
+        }
         _ => Ok(format!("{} bytes", bytes.len())),
     };
     text.unwrap_or_else(|e| format!("undecodable: {e}"))

@@ -14,6 +14,7 @@ use protocol::wire::{self, keys, pb, Instantiation, Role};
 use runtime::{Link, RuntimeError, ZenohArgs};
 
 use crate::distributed::{self, Children, Participants};
+use crate::record::topic;
 use crate::record::{Recorder, RecordingInfo, STEP_TOPICS};
 use crate::recorded::{self, DesignSource, ResolveCheck};
 use crate::recording::{describe, Recording};
@@ -385,9 +386,9 @@ fn drive_replacement(
 
 fn topic_of(role: Role) -> &'static str {
     match role {
-        Role::Plant => "/plant/out",
-        Role::Observer => "/observer/out",
-        _ => "/controller/out",
+        Role::Plant => topic::PLANT_OUT,
+        Role::Observer => topic::OBSERVER_OUT,
+        _ => topic::CONTROLLER_OUT,
     }
 }
 

@@ -24,6 +24,7 @@ use runtime::{Link, RuntimeError};
 
 use crate::distributed::{self, Participants};
 use crate::engine::{Engine, States};
+use crate::record::topic;
 use crate::record::{checkpoint_topic, Recorder, RecordingInfo};
 use crate::recorded::{DesignSource, ResolveCheck};
 use crate::recording::Recording;
@@ -135,7 +136,7 @@ pub fn run_in_process(
         // The same handshake record as a distributed run (its run id says where it ran).
         let i = plan.recorded(&distributed::instantiation("in-process", scenario, &gains));
         r.message(
-            "/instantiate",
+            topic::INSTANTIATE,
             plan.start_step(),
             &wire::encode(&i.to_message()),
         )?;

@@ -10,6 +10,7 @@ use runtime::{Link, RejectCounts, RuntimeError, ZenohArgs};
 
 use super::instantiation;
 use crate::engine::{Gains, Sample};
+use crate::record::topic;
 use crate::record::Recorder;
 use crate::resume::Plan;
 use crate::sink::RowSink;
@@ -70,7 +71,7 @@ pub(super) fn drive<P: FnMut(u64)>(
     let base = instantiation(run, scenario, gains);
     let messages = plan.messages(&base);
     let recorded = wire::encode(&plan.recorded(&base).to_message());
-    record(&mut sink.recorder, "/instantiate", start, &recorded)?;
+    record(&mut sink.recorder, topic::INSTANTIATE, start, &recorded)?;
     link.declare_token(&keys::subscribed(run, Role::Orchestrator))?;
     let (hosts, holders) = instantiate(link, run, &messages, timeout, &mut sink.recorder, start)?;
     link.guard(&holders);
@@ -203,7 +204,7 @@ fn answers(
         let Some(bytes) = bytes else {
             continue;
         };
-        record(recorder, "/ready", start, &bytes)?;
+        record(recorder, topic::READY, start, &bytes)?;
         let ready: pb::Ready = wire::decode(&bytes)?;
         if ready.protocol_version != PROTOCOL_VERSION {
             return Err(RuntimeError::Version {
@@ -241,7 +242,7 @@ fn start_run(
         command: pb::control::Command::Start as i32,
         reason: String::new(),
     };
-    record(recorder, "/control", start, &wire::encode(&command))?;
+    record(recorder, topic::CONTROL, start, &wire::encode(&command))?;
     loop {
         link.control(pb::control::Command::Start, "")?;
         match link.wait_tokens(&[keys::started(run)], "the plant's start", RETRY) {
@@ -325,9 +326,9 @@ fn step_sample(
     let (c, c_bytes) = fetch(link, &outputs[2], "the controller's outputs", k, failed, {
         |m: &pb::ControllerOutput| m.step
     })?;
-    record(recorder, "/plant/out", k, &p_bytes)?;
-    record(recorder, "/observer/out", k, &o_bytes)?;
-    record(recorder, "/controller/out", k, &c_bytes)?;
+    record(recorder, topic::PLANT_OUT, k, &p_bytes)?;
+    record(recorder, topic::OBSERVER_OUT, k, &o_bytes)?;
+    record(recorder, topic::CONTROLLER_OUT, k, &c_bytes)?;
     Sample::from_messages(k, h, &p, &o, &c).map_err(RuntimeError::Wire)
 }
 
