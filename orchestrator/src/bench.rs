@@ -160,9 +160,9 @@ pub fn distributed(
         crate::distributed::unique_suffix()
     ));
     let mut recorder = if record {
-        Some(crate::record::Recorder::create(
+        Some(crate::recording::Recorder::create(
             &path,
-            &crate::record::RecordingInfo {
+            &crate::recording::RecordingInfo {
                 scenario_file: &prepared.path,
                 scenario: &prepared.scenario,
                 design_json: String::new(),

@@ -8,7 +8,6 @@ pub mod csv;
 pub mod distributed;
 pub mod engine;
 pub mod plot;
-pub mod record;
 pub mod recorded;
 pub mod recording;
 pub mod reference;
@@ -192,7 +191,7 @@ pub fn prepare(path: &Path) -> Result<Prepared, OrchestratorError> {
 pub fn run_in_process(
     prepared: &Prepared,
     csv: Option<&Path>,
-    recorder: Option<&mut record::Recorder>,
+    recorder: Option<&mut recording::Recorder>,
     progress: impl FnMut(u64),
 ) -> Result<Summary, OrchestratorError> {
     resume::run_in_process(prepared, &resume::Plan::default(), csv, recorder, progress)

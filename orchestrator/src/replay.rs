@@ -14,8 +14,8 @@ use protocol::wire::{self, keys, pb, Instantiation, Role};
 use runtime::{Link, RuntimeError, ZenohArgs};
 
 use crate::distributed::{self, Children, Participants};
-use crate::record::topic;
-use crate::record::{Recorder, RecordingInfo, STEP_TOPICS};
+use crate::recording::topic;
+use crate::recording::{Recorder, RecordingInfo, STEP_TOPICS};
 use crate::recorded::{self, DesignSource, ResolveCheck};
 use crate::recording::{describe, Recording};
 use crate::OrchestratorError;

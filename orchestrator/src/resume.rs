@@ -24,8 +24,8 @@ use runtime::{Link, RuntimeError};
 
 use crate::distributed::{self, Participants};
 use crate::engine::{Engine, States};
-use crate::record::topic;
-use crate::record::{checkpoint_topic, Recorder, RecordingInfo};
+use crate::recording::topic;
+use crate::recording::{checkpoint_topic, Recorder, RecordingInfo};
 use crate::recorded::{DesignSource, ResolveCheck};
 use crate::recording::Recording;
 use crate::sink::RowSink;
@@ -154,7 +154,7 @@ pub fn run_in_process(
                 return;
             }
             let messages = match s.rows.recorder.as_mut() {
-                Some(r) => crate::record::step_messages(sample, h)
+                Some(r) => crate::recording::step_messages(sample, h)
                     .iter()
                     .try_for_each(|(topic, bytes)| r.message(topic, sample.step, bytes)),
                 None => Ok(()),
@@ -336,7 +336,7 @@ pub fn resume(
     let path = options
         .record
         .clone()
-        .unwrap_or_else(|| crate::record::default_path(Path::new(&format!("{stem}.toml"))));
+        .unwrap_or_else(|| crate::recording::default_path(Path::new(&format!("{stem}.toml"))));
     // The scenario attached to the new recording is the recorded one, as a TOML file.
     let dir = std::env::temp_dir().join(format!(
         "pac-resume-{}-{}",

@@ -9,7 +9,7 @@ use protocol::Scenario;
 
 use crate::csv::CsvWriter;
 use crate::engine::{Gains, Sample};
-use crate::record::Recorder;
+use crate::recording::Recorder;
 use crate::summary::{Summary, SummaryBuilder};
 use crate::OrchestratorError;
 

@@ -9,6 +9,6 @@ pub struct Args {
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     let Args { recording } = args;
-    print!("{}", orchestrator::record::inspect(&recording)?);
+    print!("{}", orchestrator::recording::inspect(&recording)?);
     Ok(())
 }

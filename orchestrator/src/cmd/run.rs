@@ -88,10 +88,10 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     let mut recorder = if no_record {
         None
     } else {
-        let path = record.unwrap_or_else(|| orchestrator::record::default_path(&scenario));
-        Some(orchestrator::record::Recorder::create(
+        let path = record.unwrap_or_else(|| orchestrator::recording::default_path(&scenario));
+        Some(orchestrator::recording::Recorder::create(
             &path,
-            &orchestrator::record::RecordingInfo {
+            &orchestrator::recording::RecordingInfo {
                 scenario_file: &scenario,
                 scenario: &prepared.scenario,
                 design_json: prepared.design_json.clone(),
@@ -178,7 +178,7 @@ fn run_distributed(
     participants: &distributed::Participants,
     plan: &orchestrator::resume::Plan,
     csv: Option<&Path>,
-    mut recorder: Option<&mut orchestrator::record::Recorder>,
+    mut recorder: Option<&mut orchestrator::recording::Recorder>,
     progress: impl FnMut(u64),
 ) -> Result<(orchestrator::Summary, String), OrchestratorError> {
     let run = distributed::run_planned(

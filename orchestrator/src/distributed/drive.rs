@@ -10,8 +10,8 @@ use runtime::{Link, RejectCounts, RuntimeError, ZenohArgs};
 
 use super::instantiation;
 use crate::engine::{Gains, Sample};
-use crate::record::topic;
-use crate::record::Recorder;
+use crate::recording::topic;
+use crate::recording::Recorder;
 use crate::resume::Plan;
 use crate::sink::RowSink;
 use crate::Prepared;

@@ -19,7 +19,7 @@ use protocol::Scenario;
 use runtime::{Link, ZenohArgs};
 
 use crate::engine::Gains;
-use crate::record::Recorder;
+use crate::recording::Recorder;
 use crate::resume::Plan;
 use crate::sink::RowSink;
 use crate::summary::Summary;

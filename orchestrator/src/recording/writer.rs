@@ -72,7 +72,7 @@ pub struct RecordingInfo<'a> {
 const WIRE_WINDOW: f64 = 60.0;
 
 /// The Foxglove layout shipped in recordings/, attached to every recording.
-pub const FOXGLOVE_LAYOUT: &str = include_str!("../../recordings/foxglove-layout.json");
+pub const FOXGLOVE_LAYOUT: &str = include_str!("../../../recordings/foxglove-layout.json");
 
 pub struct Recorder {
     // Unbuffered on purpose: the writer already gathers a chunk in memory and writes it whole,

@@ -9,8 +9,8 @@ use protocol::wire::{self, pb};
 use protocol::Scenario;
 
 use crate::engine::Sample;
-use crate::record::topic;
-use crate::record::STEP_TOPICS;
+use crate::recording::topic;
+use crate::recording::STEP_TOPICS;
 use crate::OrchestratorError;
 
 /// A recording as read back.
