@@ -14,10 +14,10 @@ use protocol::wire::{self, keys, pb, Instantiation, Role};
 use runtime::{Link, RuntimeError, ZenohArgs};
 
 use crate::distributed::{self, Children, Participants};
-use crate::recording::topic;
-use crate::recording::{Recorder, RecordingInfo, STEP_TOPICS};
 use crate::recorded::{self, DesignSource, ResolveCheck};
+use crate::recording::topic;
 use crate::recording::{describe, Recording};
+use crate::recording::{Recorder, RecordingInfo, STEP_TOPICS};
 use crate::OrchestratorError;
 
 /// The first message that differs between a recording and its replay.

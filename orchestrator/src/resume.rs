@@ -24,10 +24,10 @@ use runtime::{Link, RuntimeError};
 
 use crate::distributed::{self, Participants};
 use crate::engine::{Engine, States};
-use crate::recording::topic;
-use crate::recording::{checkpoint_topic, Recorder, RecordingInfo};
 use crate::recorded::{DesignSource, ResolveCheck};
+use crate::recording::topic;
 use crate::recording::Recording;
+use crate::recording::{checkpoint_topic, Recorder, RecordingInfo};
 use crate::sink::RowSink;
 use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
