@@ -4,15 +4,23 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_observer");
-
-/// Each participant binary with the figure its `gains` prints from the report below: the
-/// controller's K_1 = 1.5, the observer's L_1 = 0.25.
-fn participants() -> [(PathBuf, &'static str); 2] {
-    [
-        (PathBuf::from(BIN), "2.5e-1"),
-        (PathBuf::from(BIN).with_file_name("controller"), "1.5e0"),
-    ]
+/// The participant binaries of the crate running this file, with the figure `gains` prints
+/// from the report below: the observer's L_1 = 0.25, the controller's K_1 = 1.5. The file is
+/// a test of both crates (Cargo builds a crate's binary only for its own integration tests),
+/// each testing its own binary.
+fn participants() -> Vec<(PathBuf, &'static str)> {
+    let mut v = Vec::new();
+    if let Some(bin) = option_env!("CARGO_BIN_EXE_observer") {
+        v.push((PathBuf::from(bin), "2.5e-1"));
+    }
+    if let Some(bin) = option_env!("CARGO_BIN_EXE_controller") {
+        v.push((PathBuf::from(bin), "1.5e0"));
+    }
+    assert!(
+        !v.is_empty(),
+        "run as a test of the observer or controller crate"
+    );
+    v
 }
 
 #[test]
