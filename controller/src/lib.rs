@@ -13,7 +13,7 @@
 //! uplift on the finite-element plant), instead of w_0 = 0.
 
 use nalgebra::Vector5;
-use protocol::lifecycle::LifecycleState;
+use protocol::lifecycle::Lifecycle;
 use protocol::signals::{ControllerInput, ControllerOutput};
 use protocol::{Actuator, CoSimulation, ControllerGains, Scenario, Snapshot, StepError};
 
@@ -34,7 +34,7 @@ pub struct Controller {
     /// y at the last committed communication point.
     last_force: f64,
     input: ControllerInput,
-    lifecycle: LifecycleState,
+    lifecycle: Lifecycle,
 }
 
 impl Controller {
@@ -52,7 +52,7 @@ impl Controller {
                 estimate: scenario.observer.initial_estimate,
                 force: 0.0,
             },
-            lifecycle: LifecycleState::Instantiated,
+            lifecycle: Lifecycle::new(NAME),
         }
     }
 }
@@ -85,16 +85,8 @@ impl CoSimulation for Controller {
     type Input = ControllerInput;
     type Output = ControllerOutput;
 
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn lifecycle(&self) -> LifecycleState {
-        self.lifecycle
-    }
-
-    fn set_lifecycle(&mut self, state: LifecycleState) {
-        self.lifecycle = state;
+    fn lifecycle(&mut self) -> &mut Lifecycle {
+        &mut self.lifecycle
     }
 
     #[inline]
@@ -120,7 +112,7 @@ impl CoSimulation for Controller {
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
-        self.require_step(step, self.step)?;
+        self.lifecycle.require_step(step, self.step)?;
         let next = self.integral_now();
         if !next.is_finite() {
             return Err(StepError::NonFinite {

@@ -175,6 +175,32 @@ pub fn instantiate(resources: &Path, token: &str) -> Result<PlantUnit, FmuError>
     Ok(PlantUnit::from_resource(&text, token)?)
 }
 
+/// The instantiate functions' common part: `make` checks the arguments and builds the unit
+/// (returning the instance name with it); a failure or a panic is logged through `logger`
+/// and answered with null, success with the new instance's pointer.
+pub fn new_instance(
+    logger: Logger,
+    function: &'static str,
+    make: impl FnOnce() -> Result<(String, PlantUnit), FmuError>,
+) -> *mut c_void {
+    match catch_unwind(AssertUnwindSafe(make)) {
+        Ok(Ok((name, unit))) => into_pointer(Instance {
+            unit,
+            name,
+            logger,
+            fatal: false,
+        }),
+        Ok(Err(e)) => {
+            logger.log("", e.status(), &format!("{function}: {e}"));
+            std::ptr::null_mut()
+        }
+        Err(_) => {
+            logger.log("", Status::Fatal, &format!("{function}: panicked"));
+            std::ptr::null_mut()
+        }
+    }
+}
+
 /// Get/set Float64 with FMI's argument checks; `n_values` is FMI 3.0's nValues (FMI 2.0 has
 /// one value per reference).
 ///
@@ -303,6 +329,26 @@ pub unsafe fn free_state(function: &'static str, slot: *mut *mut c_void) -> Resu
             *slot = std::ptr::null_mut();
         }
     }
+    Ok(())
+}
+
+/// # Safety
+/// As [`state_ref`]; a non-null `size` must be writable.
+pub unsafe fn serialized_size(
+    function: &'static str,
+    state: *const c_void,
+    size: *mut usize,
+) -> Result<(), FmuError> {
+    // SAFETY: the caller's contract.
+    let n = unsafe { state_ref(state, function)? }.serialize().len();
+    if size.is_null() {
+        return Err(FmuError::Null {
+            function,
+            argument: "size",
+        });
+    }
+    // SAFETY: checked non-null.
+    unsafe { *size = n };
     Ok(())
 }
 

@@ -2,12 +2,11 @@
 //! functions; those this FMU cannot serve answer fmi2Error.
 
 use std::ffi::{c_char, c_int, c_void};
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use plant_model::fmi::{FmiUnit, Status};
+use plant_model::fmi::FmiUnit;
 
-use crate::common::{self, call, string, Fmi2Log, Instance, Logger};
+use crate::common::{self, call, string, Fmi2Log, Logger};
 use crate::FmuError;
 
 pub type Fmi2Component = *mut c_void;
@@ -104,7 +103,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         _ => Logger::None,
     };
     const F: &str = "fmi2Instantiate";
-    let made = catch_unwind(AssertUnwindSafe(|| -> Result<Instance, FmuError> {
+    common::new_instance(logger, F, || {
         // SAFETY: FMI's contract on the strings.
         let (name, guid, location) = unsafe {
             (
@@ -123,25 +122,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
             path: location.to_string(),
             message: "not a file: URI".into(),
         })?;
-        let unit = common::instantiate(&folder, guid)?;
-        Ok(Instance {
-            unit,
-            name: name.to_string(),
-            logger,
-            fatal: false,
-        })
-    }));
-    match made {
-        Ok(Ok(instance)) => common::into_pointer(instance),
-        Ok(Err(e)) => {
-            logger.log("", e.status(), &format!("{F}: {e}"));
-            std::ptr::null_mut()
-        }
-        Err(_) => {
-            logger.log("", Status::Fatal, &format!("{F}: panicked"));
-            std::ptr::null_mut()
-        }
-    }
+        Ok((name.to_string(), common::instantiate(&folder, guid)?))
+    })
 }
 
 /// # Safety
@@ -295,19 +277,8 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     size: *mut usize,
 ) -> Fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
-    call(c, F, |_| {
-        // SAFETY: the caller's contract.
-        let n = unsafe { common::state_ref(state, F)? }.serialize().len();
-        if size.is_null() {
-            return Err(FmuError::Null {
-                function: F,
-                argument: "size",
-            });
-        }
-        // SAFETY: checked non-null.
-        unsafe { *size = n };
-        Ok(())
-    })
+    // SAFETY: the caller's contract.
+    call(c, F, |_| unsafe { common::serialized_size(F, state, size) })
 }
 
 /// # Safety

@@ -3,12 +3,11 @@
 //! library, and answer fmi3Error (or null for the other instantiate functions).
 
 use std::ffi::{c_char, c_void};
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use plant_model::fmi::{FmiUnit, Status};
+use plant_model::fmi::FmiUnit;
 
-use crate::common::{self, call, string, Fmi3Log, Instance, Logger};
+use crate::common::{self, call, string, Fmi3Log, Logger};
 use crate::FmuError;
 
 pub type Fmi3Instance = *mut c_void;
@@ -53,12 +52,13 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         None => Logger::None,
     };
     const F: &str = "fmi3InstantiateCoSimulation";
-    let made = catch_unwind(AssertUnwindSafe(|| -> Result<Instance, FmuError> {
+    common::new_instance(logger, F, || {
         // SAFETY: FMI's contract on the arguments.
-        let (name, token) = unsafe {
+        let (name, token, resources) = unsafe {
             (
                 string(instance_name, F, "instanceName")?,
                 string(instantiation_token, F, "instantiationToken")?,
+                string(resource_path, F, "resourcePath")?,
             )
         };
         if event_mode_used {
@@ -67,28 +67,11 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
                 reason: "event mode (hasEventMode = false)",
             });
         }
-        let _ = early_return_allowed; // never returns early, so either answer is fine
-                                      // SAFETY: as above.
-        let resources = unsafe { string(resource_path, F, "resourcePath")? };
+        // Never returns early, so either answer is fine.
+        let _ = early_return_allowed;
         let unit = common::instantiate(Path::new(resources), token)?;
-        Ok(Instance {
-            unit,
-            name: name.to_string(),
-            logger,
-            fatal: false,
-        })
-    }));
-    match made {
-        Ok(Ok(instance)) => common::into_pointer(instance),
-        Ok(Err(e)) => {
-            logger.log("", e.status(), &format!("{F}: {e}"));
-            std::ptr::null_mut()
-        }
-        Err(_) => {
-            logger.log("", Status::Fatal, &format!("{F}: panicked"));
-            std::ptr::null_mut()
-        }
-    }
+        Ok((name.to_string(), unit))
+    })
 }
 
 /// # Safety
@@ -242,18 +225,9 @@ pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
     size: *mut usize,
 ) -> Fmi3Status {
     const F: &str = "fmi3SerializedFMUStateSize";
-    call(instance, F, |_| {
-        // SAFETY: the caller's contract; `size` is checked for null.
-        let n = unsafe { common::state_ref(state, F)? }.serialize().len();
-        if size.is_null() {
-            return Err(FmuError::Null {
-                function: F,
-                argument: "size",
-            });
-        }
-        // SAFETY: checked non-null.
-        unsafe { *size = n };
-        Ok(())
+    // SAFETY: the caller's contract.
+    call(instance, F, |_| unsafe {
+        common::serialized_size(F, state, size)
     })
 }
 

@@ -5,7 +5,7 @@
 //! at every RK4 stage time, so the plant sees the stiffness vary inside the step.
 
 use nalgebra::Vector4;
-use protocol::lifecycle::LifecycleState;
+use protocol::lifecycle::Lifecycle;
 use protocol::scenario::CatenaryModel;
 use protocol::signals::PlantOutput;
 use protocol::{Actuator, CoSimulation, Scenario, Snapshot, StepError};
@@ -31,7 +31,7 @@ pub struct Plant {
     step: u64,
     state: Vector4<f64>,
     actuation: f64,
-    lifecycle: LifecycleState,
+    lifecycle: Lifecycle,
     /// The finite-element catenary and pantograph (model = "finite-element"); `catenary` is
     /// then its static stiffness map and `state` is unused. None: the lumped RK4 plant.
     fe: Option<Box<FePlant>>,
@@ -187,7 +187,7 @@ impl Plant {
             step: 0,
             state: Vector4::from(scenario.pantograph.initial_state),
             actuation: 0.0,
-            lifecycle: LifecycleState::Instantiated,
+            lifecycle: Lifecycle::new(NAME),
             fe: None,
             fe_error: None,
             actuator: Actuator::of(scenario, scenario.initial_actuator_force()),
@@ -244,16 +244,8 @@ impl CoSimulation for Plant {
     type Input = f64;
     type Output = PlantOutput;
 
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn lifecycle(&self) -> LifecycleState {
-        self.lifecycle
-    }
-
-    fn set_lifecycle(&mut self, state: LifecycleState) {
-        self.lifecycle = state;
+    fn lifecycle(&mut self) -> &mut Lifecycle {
+        &mut self.lifecycle
     }
 
     /// The actuator force u_k, held on [t_k, t_k+1).
@@ -290,7 +282,7 @@ impl CoSimulation for Plant {
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
-        self.require_step(step, self.step)?;
+        self.lifecycle.require_step(step, self.step)?;
         if let Some(fe) = self.fe.as_mut() {
             if let Some(e) = self.fe_error.clone() {
                 return Err(e);

@@ -23,7 +23,7 @@
 use nalgebra::Vector4;
 use plant_model::integrator::rk4_step;
 use plant_model::{Pantograph, Polytope};
-use protocol::lifecycle::LifecycleState;
+use protocol::lifecycle::Lifecycle;
 use protocol::scenario::Sensor;
 use protocol::signals::{ObserverInput, Readings};
 use protocol::{Actuator, CoSimulation, ObserverGains, Scenario, Snapshot, StepError};
@@ -46,7 +46,7 @@ pub struct Observer {
     last_force: f64,
     last_stiffness: f64,
     input: ObserverInput,
-    lifecycle: LifecycleState,
+    lifecycle: Lifecycle,
     /// The instrumented form's sensors (kinematic channel of each reading) and actuator replica.
     sensors: Vec<Sensor>,
     last_readings: Readings,
@@ -84,7 +84,7 @@ impl Observer {
                 previous_actuation: 0.0,
                 readings: Readings::none(),
             },
-            lifecycle: LifecycleState::Instantiated,
+            lifecycle: Lifecycle::new(NAME),
             sensors: scenario.sensor_list().to_vec(),
             last_readings: Readings::none(),
             actuator: Actuator::of(scenario, scenario.initial_actuator_force()),
@@ -237,16 +237,8 @@ impl CoSimulation for Observer {
     type Input = ObserverInput;
     type Output = [f64; 4];
 
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn lifecycle(&self) -> LifecycleState {
-        self.lifecycle
-    }
-
-    fn set_lifecycle(&mut self, state: LifecycleState) {
-        self.lifecycle = state;
+    fn lifecycle(&mut self) -> &mut Lifecycle {
+        &mut self.lifecycle
     }
 
     #[inline]
@@ -262,7 +254,7 @@ impl CoSimulation for Observer {
     }
 
     fn do_step(&mut self, step: u64) -> Result<(), StepError> {
-        self.require_step(step, self.step)?;
+        self.lifecycle.require_step(step, self.step)?;
         let (now, actuator) = self.pending.take().unwrap_or_else(|| self.now());
         if !now.iter().all(|x| x.is_finite()) {
             return Err(StepError::NonFinite {

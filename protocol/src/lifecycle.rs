@@ -29,28 +29,99 @@ impl LifecycleState {
     }
 }
 
-/// FMU-style co-simulation unit. Defaults cover participants without initialisation work.
+/// A unit's place in the state machine, with its name for the errors. The unit keeps one and
+/// hands it to [`CoSimulation`], whose default methods are the only ones that move it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Lifecycle {
+    participant: &'static str,
+    state: LifecycleState,
+}
+
+impl Lifecycle {
+    /// A freshly instantiated unit named `participant`.
+    pub fn new(participant: &'static str) -> Self {
+        Lifecycle {
+            participant,
+            state: LifecycleState::Instantiated,
+        }
+    }
+
+    pub fn participant(&self) -> &'static str {
+        self.participant
+    }
+
+    pub fn state(&self) -> LifecycleState {
+        self.state
+    }
+
+    /// Puts the unit in `state` (for a host whose own state machine leads, e.g. the FMU's).
+    pub fn set(&mut self, state: LifecycleState) {
+        self.state = state;
+    }
+
+    /// Moves from `from` to `to` for `call`, or says why not.
+    fn advance(
+        &mut self,
+        from: LifecycleState,
+        to: LifecycleState,
+        call: &'static str,
+    ) -> Result<(), StepError> {
+        self.require(from, call)?;
+        self.state = to;
+        Ok(())
+    }
+
+    fn require(&self, state: LifecycleState, call: &'static str) -> Result<(), StepError> {
+        if self.state == state {
+            Ok(())
+        } else {
+            Err(StepError::WrongState {
+                participant: self.participant,
+                call,
+                state: self.state.name(),
+            })
+        }
+    }
+
+    /// The checks every `do_step` starts with: the unit is in step mode and `step` is its
+    /// current communication point `current`.
+    pub fn require_step(&self, step: u64, current: u64) -> Result<(), StepError> {
+        self.require(LifecycleState::StepMode, "do_step")?;
+        if step == current {
+            Ok(())
+        } else {
+            Err(StepError::WrongStep {
+                participant: self.participant,
+                expected: current,
+                got: step,
+            })
+        }
+    }
+}
+
+/// FMU-style co-simulation unit: the unit supplies its step; the lifecycle's transitions are
+/// the defaults here, the same for every participant.
 pub trait CoSimulation {
     type Input;
     type Output;
 
-    /// Participant name used in error messages.
-    fn name(&self) -> &'static str;
-
-    fn lifecycle(&self) -> LifecycleState;
-
-    fn set_lifecycle(&mut self, state: LifecycleState);
+    /// The unit's lifecycle (its name and state).
+    fn lifecycle(&mut self) -> &mut Lifecycle;
 
     fn enter_initialization_mode(&mut self) -> Result<(), StepError> {
-        self.require(LifecycleState::Instantiated, "enter_initialization_mode")?;
-        self.set_lifecycle(LifecycleState::Initialization);
-        Ok(())
+        self.lifecycle().advance(
+            LifecycleState::Instantiated,
+            LifecycleState::Initialization,
+            "enter_initialization_mode",
+        )
     }
 
     fn exit_initialization_mode(&mut self) -> Result<(), StepError> {
-        self.require(LifecycleState::Initialization, "exit_initialization_mode")?;
-        self.set_lifecycle(LifecycleState::StepMode);
-        Ok(())
+        self.lifecycle().advance(
+            LifecycleState::Initialization,
+            LifecycleState::StepMode,
+            "exit_initialization_mode",
+        )
     }
 
     /// Inputs valid at the current communication point.
@@ -59,11 +130,12 @@ pub trait CoSimulation {
     /// Outputs at the current communication point.
     fn outputs(&self) -> Self::Output;
 
-    /// Advances from communication point `step` to `step + 1`. `step` must be the current one.
+    /// Advances from communication point `step` to `step + 1`. `step` must be the current one
+    /// (`self.lifecycle().require_step(step, current)` first).
     fn do_step(&mut self, step: u64) -> Result<(), StepError>;
 
     fn terminate(&mut self) -> Result<(), StepError> {
-        self.set_lifecycle(LifecycleState::Terminated);
+        self.lifecycle().set(LifecycleState::Terminated);
         Ok(())
     }
 
@@ -71,33 +143,6 @@ pub trait CoSimulation {
     fn initialize(&mut self) -> Result<(), StepError> {
         self.enter_initialization_mode()?;
         self.exit_initialization_mode()
-    }
-
-    /// The checks every `do_step` starts with: the unit is in step mode and `step` is its
-    /// current communication point `current`.
-    fn require_step(&self, step: u64, current: u64) -> Result<(), StepError> {
-        self.require(LifecycleState::StepMode, "do_step")?;
-        if step == current {
-            Ok(())
-        } else {
-            Err(StepError::WrongStep {
-                participant: self.name(),
-                expected: current,
-                got: step,
-            })
-        }
-    }
-
-    fn require(&self, state: LifecycleState, call: &'static str) -> Result<(), StepError> {
-        if self.lifecycle() == state {
-            Ok(())
-        } else {
-            Err(StepError::WrongState {
-                participant: self.name(),
-                call,
-                state: self.lifecycle().name(),
-            })
-        }
     }
 }
 

@@ -163,7 +163,7 @@ impl PlantUnit {
     /// The plant's own lifecycle and start time follow the unit's phase.
     fn sync_lifecycle(&mut self) {
         self.plant.set_start_time(self.start_time);
-        self.plant.set_lifecycle(match self.phase {
+        self.plant.lifecycle().set(match self.phase {
             Phase::Instantiated => LifecycleState::Instantiated,
             Phase::InitializationMode => LifecycleState::Initialization,
             Phase::StepMode => LifecycleState::StepMode,
