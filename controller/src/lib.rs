@@ -11,6 +11,11 @@
 //! f̂_k is the force the actuator applies at t_k whenever the actuator is as declared. It also
 //! starts bumplessly: w_0 is chosen so that u_0 equals the actuator's initial force (the static
 //! uplift on the finite-element plant), instead of w_0 = 0.
+//!
+//! With `controller.span_harmonics` it also runs one resonator per span-passing harmonic, the
+//! oscillator r̈ = −ω²·r + (y_d − y) in [r, ṙ], and adds −K_r·[r, ṙ] to u. It is discretised
+//! exactly for the step's mean error (y_d − (y_k−1 + y_k)/2), the input the trapezoidal
+//! integrator takes too: [r, ṙ]_k = Φ·[r, ṙ]_k−1 + Γ·e, Φ = e^{A h}, Γ = ∫₀ʰ e^{A τ} dτ·[0, 1].
 
 use nalgebra::Vector5;
 use protocol::lifecycle::Lifecycle;
@@ -35,6 +40,40 @@ pub struct Controller {
     last_force: f64,
     input: ControllerInput,
     lifecycle: Lifecycle,
+    resonators: Vec<Resonator>,
+}
+
+/// One span-harmonic resonator as the controller runs it.
+struct Resonator {
+    gain: [f64; 2],
+    /// e^{A h} and its input column for the step's mean error.
+    phi: [[f64; 2]; 2],
+    gamma: [f64; 2],
+    /// [r, ṙ] at the last committed communication point.
+    state: [f64; 2],
+}
+
+impl Resonator {
+    fn new(r: &protocol::Resonator, h: f64) -> Resonator {
+        let (s, c) = (r.omega * h).sin_cos();
+        let w = r.omega;
+        Resonator {
+            gain: r.k,
+            phi: [[c, s / w], [-w * s, c]],
+            gamma: [(1.0 - c) / (w * w), s / w],
+            state: [0.0; 2],
+        }
+    }
+
+    /// [r, ṙ] at the current point for the step's mean error `e`.
+    #[inline]
+    fn now(&self, e: f64) -> [f64; 2] {
+        let [r, v] = self.state;
+        [
+            self.phi[0][0] * r + self.phi[0][1] * v + self.gamma[0] * e,
+            self.phi[1][0] * r + self.phi[1][1] * v + self.gamma[1] * e,
+        ]
+    }
 }
 
 impl Controller {
@@ -53,6 +92,12 @@ impl Controller {
                 force: 0.0,
             },
             lifecycle: Lifecycle::new(NAME),
+            resonators: gains
+                .resonators
+                .as_slice()
+                .iter()
+                .map(|r| Resonator::new(r, scenario.simulation.step))
+                .collect(),
         }
     }
 }
@@ -76,8 +121,26 @@ impl Controller {
                 _ => self.integral,
             };
         }
-        let mean_force = 0.5 * (self.last_force + self.input.force);
-        self.integral + self.h * (self.target - mean_force)
+        self.integral + self.h * self.mean_error()
+    }
+
+    /// y_d − (y_k−1 + y_k)/2: the step's mean error under linear interpolation of y.
+    #[inline]
+    fn mean_error(&self) -> f64 {
+        self.target - 0.5 * (self.last_force + self.input.force)
+    }
+
+    /// Each resonator's [r, ṙ] at the current point (zero at the first point).
+    #[inline]
+    fn resonators_now(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        let e = if self.step == 0 {
+            None
+        } else {
+            Some(self.mean_error())
+        };
+        self.resonators
+            .iter()
+            .map(move |r| e.map_or(r.state, |e| r.now(e)))
     }
 }
 
@@ -100,10 +163,13 @@ impl CoSimulation for Controller {
         let w = self.integral_now();
         let [z1, z2, z3, z4] = self.input.estimate;
         let augmented = Vector5::new(z1, z2, z3, z4, w);
-        let feedback = match self.actuator_gain {
+        let mut feedback = match self.actuator_gain {
             Some(ka) => self.gain.dot(&augmented) + ka * self.actuator.force(),
             None => self.gain.dot(&augmented),
         };
+        for (r, [x, v]) in self.resonators.iter().zip(self.resonators_now()) {
+            feedback += r.gain[0] * x + r.gain[1] * v;
+        }
         ControllerOutput {
             // 0 − x rather than −x: a zero command is +0, not −0, in every output.
             actuation: 0.0 - feedback,
@@ -125,6 +191,17 @@ impl CoSimulation for Controller {
             let u = self.outputs().actuation;
             self.actuator.step(u);
         }
+        let resonators: Vec<[f64; 2]> = self.resonators_now().collect();
+        if !resonators.iter().flatten().all(|x| x.is_finite()) {
+            return Err(StepError::NonFinite {
+                participant: NAME,
+                quantity: "resonator",
+                step,
+            });
+        }
+        for (r, now) in self.resonators.iter_mut().zip(resonators) {
+            r.state = now;
+        }
         self.integral = next;
         self.last_force = self.input.force;
         self.step += 1;
@@ -134,17 +211,22 @@ impl CoSimulation for Controller {
 
 impl Snapshot for Controller {
     /// [step, w, y] at the last committed communication point.
-    /// With K_a, then the actuator replica's state.
+    /// With K_a, then the actuator replica's state; then each resonator's [r, ṙ].
     fn get_state(&self) -> Vec<f64> {
         let mut v = vec![self.step as f64, self.integral, self.last_force];
         if self.actuator_gain.is_some() {
             v.extend(self.actuator.state());
         }
+        for r in &self.resonators {
+            v.extend(r.state);
+        }
         v
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<(), StepError> {
-        let expected = if self.actuator_gain.is_some() { 5 } else { 3 };
+        let with_actuator = self.actuator_gain.is_some();
+        let base = if with_actuator { 5 } else { 3 };
+        let expected = base + 2 * self.resonators.len();
         if state.len() != expected {
             return Err(StepError::BadSnapshot {
                 participant: NAME,
@@ -152,8 +234,11 @@ impl Snapshot for Controller {
                 got: state.len(),
             });
         }
-        if expected == 5 {
+        if with_actuator {
             self.actuator.set_state([state[3], state[4]]);
+        }
+        for (r, pair) in self.resonators.iter_mut().zip(state[base..].chunks(2)) {
+            r.state = [pair[0], pair[1]];
         }
         self.step = state[0] as u64;
         self.integral = state[1];
@@ -172,10 +257,20 @@ pub fn describe_design_file(path: &std::path::Path) -> Result<String, String> {
     "u = -K [zhat1, zhat2, zhat3, zhat4, w],  dw/dt = y_d - y\n  K = [{:e}, {:e}, {:e}, {:e}, {:e}]\n",
     k[0], k[1], k[2], k[3], k[4]
 );
-    Ok(match g.controller.k_actuator {
+    let mut text = match g.controller.k_actuator {
         Some(ka) => format!("{law}  - K_a fa (the replayed actuator force),  K_a = {ka:e}\n"),
         None => law,
-    })
+    };
+    for r in g.controller.resonators.as_slice() {
+        text.push_str(&format!(
+            "  - K_r [r, dr/dt],  d2r/dt2 = -w^2 r + y_d - y,  w = {:.4} rad/s ({:.4} Hz),  K_r = [{:e}, {:e}]\n",
+            r.omega,
+            r.omega / (2.0 * std::f64::consts::PI),
+            r.k[0],
+            r.k[1]
+        ));
+    }
+    Ok(text)
 }
 
 #[cfg(test)]

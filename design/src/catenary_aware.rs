@@ -36,7 +36,7 @@
 use nalgebra::{DMatrix, DVector};
 use plant_model::{Pantograph, Polytope};
 use protocol::scenario::{ObserverForm, Sensor};
-use protocol::{ControllerGains, ObserverGains};
+use protocol::{ControllerGains, ObserverGains, Resonator, Resonators};
 
 use crate::controller::ControllerDesign;
 use crate::linalg::{eigenvalues, real_range, spd_inverse, sym_eig_range};
@@ -104,6 +104,37 @@ impl WireModel {
     }
 }
 
+/// The resonators' frequencies of `controller.span_harmonics`: ω_n = 2π·n·v/L, v the constant
+/// speed and L the span (the two-stiffness line's `catenary.span`, the FE line's span length).
+/// Empty without the key. The scenario's validation has checked the key's conditions.
+pub fn span_harmonic_omegas(scenario: &protocol::Scenario) -> Result<Vec<f64>, DesignError> {
+    let Some(harmonics) = &scenario.controller.span_harmonics else {
+        return Ok(Vec::new());
+    };
+    let invalid = |message: &str| DesignError::Scenario {
+        message: format!("controller.span_harmonics: {message}"),
+    };
+    let v = scenario
+        .constant_speed_mps()
+        .ok_or_else(|| invalid("needs a constant speed"))?;
+    let span = match scenario.catenary.model {
+        protocol::scenario::CatenaryModel::FiniteElement => {
+            plant_model::fe::params(scenario)
+                .map_err(|message| DesignError::Scenario { message })?
+                .geometry
+                .span_length
+        }
+        _ => scenario
+            .catenary
+            .span
+            .ok_or_else(|| invalid("needs catenary.span"))?,
+    };
+    Ok(harmonics
+        .iter()
+        .map(|&n| 2.0 * std::f64::consts::PI * n as f64 * v / span)
+        .collect())
+}
+
 /// The robust part of a catenary-aware controller design, for the report.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RobustInfo {
@@ -119,19 +150,38 @@ pub struct RobustInfo {
 }
 
 /// The design model at stiffness k: (A, B, B_w, C_z, D_zu, D_zw), original units, with z = [λ, u].
-struct Model {
-    a: DMatrix<f64>,
-    b: DMatrix<f64>,
-    bw: DMatrix<f64>,
-    cz: DMatrix<f64>,
-    dzu: DMatrix<f64>,
-    dzw: DMatrix<f64>,
+pub(crate) struct Model {
+    pub(crate) a: DMatrix<f64>,
+    pub(crate) b: DMatrix<f64>,
+    pub(crate) bw: DMatrix<f64>,
+    pub(crate) cz: DMatrix<f64>,
+    pub(crate) dzu: DMatrix<f64>,
+    pub(crate) dzw: DMatrix<f64>,
 }
 
-fn model(p: &Pantograph, wire: &WireModel, tau: f64, k: f64) -> Model {
+/// What the catenary-aware synthesis designs for, beyond the pantograph and the polytope.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopSpec<'a> {
+    pub wire: &'a WireModel,
+    /// Actuator time constant, s (0: ideal).
+    pub tau: f64,
+    /// The resonators' frequencies, rad/s ([`span_harmonic_omegas`]).
+    pub omegas: &'a [f64],
+    /// ρ of the performance output [λ, ρ·u] ([`EFFORT_WEIGHT`] unless the scenario says).
+    pub effort: f64,
+    /// The pole region −beta ≤ Re s ≤ −alpha.
+    pub alpha: f64,
+    pub beta: f64,
+    /// The static uplift (target force), N: the data's scale.
+    pub force: f64,
+}
+
+pub(crate) fn model(p: &Pantograph, spec: &LoopSpec, k: f64) -> Model {
+    let (wire, tau, omegas) = (spec.wire, spec.tau, spec.omegas);
     let lag = tau > 0.0;
-    let n = if lag { 6 } else { 5 };
-    let (fa, w) = (4, n - 1);
+    let w = if lag { 5 } else { 4 };
+    let n = w + 1 + 2 * omegas.len();
+    let fa = 4;
     let mh = p.m1 + wire.mass;
     let mut a = DMatrix::zeros(n, n);
     let mut b = DMatrix::zeros(n, 1);
@@ -162,14 +212,24 @@ fn model(p: &Pantograph, wire: &WireModel, tau: f64, k: f64) -> Model {
     c_lambda[(0, 0)] += k;
     c_lambda[(0, 1)] += wire.damping;
     let d_lambda = -k + wire.mass * k / mh;
-    for j in 0..n {
-        a[(w, j)] = -c_lambda[(0, j)];
+    // The integrator ẇ = y_d − λ, and each resonator r̈ = −ω²·r + (y_d − λ) in [r, ṙ].
+    let mut error_rows = vec![w];
+    for (j, omega) in omegas.iter().enumerate() {
+        let r = w + 1 + 2 * j;
+        a[(r, r + 1)] = 1.0;
+        a[(r + 1, r)] = -omega * omega;
+        error_rows.push(r + 1);
     }
-    bw[(w, 0)] = -d_lambda;
+    for row in error_rows {
+        for j in 0..n {
+            a[(row, j)] -= c_lambda[(0, j)];
+        }
+        bw[(row, 0)] = -d_lambda;
+    }
     let mut cz = DMatrix::zeros(2, n);
     cz.row_mut(0).copy_from(&c_lambda.row(0));
     let mut dzu = DMatrix::zeros(2, 1);
-    dzu[(1, 0)] = EFFORT_WEIGHT;
+    dzu[(1, 0)] = spec.effort;
     let mut dzw = DMatrix::zeros(2, 1);
     dzw[(0, 0)] = d_lambda;
     Model {
@@ -184,21 +244,28 @@ fn model(p: &Pantograph, wire: &WireModel, tau: f64, k: f64) -> Model {
 
 /// Typical magnitudes of the states, from the data: x1 under the static uplift F at the mean
 /// stiffness, velocities at the head's natural frequency, forces F, the integral F/α.
+/// A resonator [r, ṙ] at ω: F/(α·ω) and F/α, as an integrator's F/α spread over its cycle.
 fn state_scale(
     p: &Pantograph,
     polytope: &Polytope,
     force: f64,
     alpha: f64,
-    n: usize,
+    lag: bool,
+    omegas: &[f64],
 ) -> DVector<f64> {
     let k_mid = 0.5 * (polytope.k_min + polytope.k_max);
-    let x = force.abs().max(1.0) / k_mid;
+    let f = force.abs().max(1.0);
+    let x = f / k_mid;
     let omega = ((p.k1 + k_mid) / p.m1).sqrt();
     let mut typ = vec![x, x * omega, x, x * omega];
-    if n == 6 {
-        typ.push(force.abs().max(1.0));
+    if lag {
+        typ.push(f);
     }
-    typ.push(force.abs().max(1.0) / alpha.max(1.0));
+    let integral = f / alpha.max(1.0);
+    typ.push(integral);
+    for w in omegas {
+        typ.extend([integral / w, integral]);
+    }
     DVector::from_vec(typ.iter().map(|t| 1.0 / t).collect())
 }
 
@@ -207,20 +274,24 @@ fn he(m: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// The controller of the catenary-aware method.
-#[allow(clippy::too_many_arguments)]
 pub fn synthesize_controller(
     p: &Pantograph,
     polytope: &Polytope,
-    wire: &WireModel,
-    tau: f64,
-    alpha: f64,
-    beta: f64,
-    force: f64,
+    spec: &LoopSpec,
     grid_points: usize,
 ) -> Result<ControllerDesign, DesignError> {
-    let vertices = [0, 1].map(|i| model(p, wire, tau, polytope.vertex(i)));
+    let LoopSpec {
+        wire,
+        tau,
+        omegas,
+        alpha,
+        beta,
+        force,
+        ..
+    } = *spec;
+    let vertices = [0, 1].map(|i| model(p, spec, polytope.vertex(i)));
     let n = vertices[0].a.nrows();
-    let t = state_scale(p, polytope, force, alpha, n);
+    let t = state_scale(p, polytope, force, alpha, tau > 0.0, omegas);
     let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));
     let f = force.abs().max(1.0);
     let r_typ = f / polytope.k_max;
@@ -285,14 +356,25 @@ pub fn synthesize_controller(
         m.require("controller")?;
     }
     let (vertex_eigenvalues, grid_real_part) = closed_loop_region(
-        |k| model(p, wire, tau, k),
+        |k| model(p, spec, k),
         &k_full,
         polytope,
         grid_points,
         alpha,
         beta,
     )?;
-    let w = n - 1;
+    let w = if tau > 0.0 { 5 } else { 4 };
+    let resonators: Vec<Resonator> = omegas
+        .iter()
+        .enumerate()
+        .map(|(j, &omega)| {
+            let r = w + 1 + 2 * j;
+            Resonator {
+                omega,
+                k: [-k_full[(0, r)], -k_full[(0, r + 1)]],
+            }
+        })
+        .collect();
     let gains = ControllerGains {
         // u = −K·[z; w] − K_a·f_a with u = k_full·x.
         k: [
@@ -302,7 +384,14 @@ pub fn synthesize_controller(
             -k_full[(0, 3)],
             -k_full[(0, w)],
         ],
-        k_actuator: Some(if n == 6 { -k_full[(0, 4)] } else { 0.0 }),
+        k_actuator: Some(if tau > 0.0 { -k_full[(0, 4)] } else { 0.0 }),
+        resonators: Resonators::new(&resonators).ok_or(DesignError::Scenario {
+            message: format!(
+                "controller.span_harmonics: {} resonators, at most {}",
+                resonators.len(),
+                protocol::gains::MAX_RESONATORS
+            ),
+        })?,
     };
     Ok(ControllerDesign {
         gains,
@@ -318,7 +407,7 @@ pub fn synthesize_controller(
             wire: wire.clone(),
             actuator_time_constant: tau,
             hinf_bound: sol.x[mu].max(0.0).sqrt(),
-            effort_weight: EFFORT_WEIGHT,
+            effort_weight: spec.effort,
             alpha,
             beta,
         }),
@@ -582,7 +671,7 @@ pub fn synthesize_observer(
     let m = kin.len();
     let a = crate::linalg::dyn_of(&p.a(0.0));
     let c = DMatrix::from_fn(m, 4, |i, j| output_row(p, kin[i])[j]);
-    let t = state_scale(p, polytope, force, 1.0, 5)
+    let t = state_scale(p, polytope, force, 1.0, false, &[])
         .rows(0, 4)
         .into_owned();
     let (tm, ti) = (diag(&t), diag(&t.map(|x| 1.0 / x)));

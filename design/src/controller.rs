@@ -192,6 +192,7 @@ fn synthesize_with(
         gains: ControllerGains {
             k: [gain[0], gain[1], gain[2], gain[3], gain[4]],
             k_actuator: None,
+            resonators: Default::default(),
         },
         x,
         scaling: t.iter().copied().collect(),

@@ -196,6 +196,7 @@ pub fn design_with_wire(
     let pantograph = Pantograph::from_config(&scenario.pantograph);
     let (c, o) = (&scenario.controller, &scenario.observer);
     let tau = scenario.actuator.as_ref().map_or(0.0, |a| a.time_constant);
+    let omegas = catenary_aware::span_harmonic_omegas(scenario)?;
     // The two syntheses are independent: run them side by side.
     let (controller, observer) = std::thread::scope(|scope| {
         let observer = scope.spawn(|| match o.form {
@@ -222,11 +223,15 @@ pub fn design_with_wire(
             ControlMethod::CatenaryAware => catenary_aware::synthesize_controller(
                 &pantograph,
                 &polytope,
-                wire,
-                tau,
-                c.alpha,
-                c.beta,
-                c.target_force,
+                &catenary_aware::LoopSpec {
+                    wire,
+                    tau,
+                    omegas: &omegas,
+                    effort: c.effort_weight.unwrap_or(catenary_aware::EFFORT_WEIGHT),
+                    alpha: c.alpha,
+                    beta: c.beta,
+                    force: c.target_force,
+                },
                 GRID_POINTS,
             ),
         };

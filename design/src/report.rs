@@ -197,6 +197,15 @@ impl DesignReport {
                 "  K_actuator     {ka:.6e}   (on the actuator force it replays)"
             );
         }
+        for r in c.gains.resonators.as_slice() {
+            let _ = writeln!(
+                s,
+                "  K_resonator    [{:.6e}, {:.6e}]   (on [r, dr/dt] of the resonator at {:.4} Hz)",
+                r.k[0],
+                r.k[1],
+                r.omega / (2.0 * std::f64::consts::PI)
+            );
+        }
         for (i, v) in c.vertex_eigenvalues.iter().enumerate() {
             let _ = writeln!(s, "  eig @ vertex {} {}", i + 1, eigenvalue_list(v));
         }

@@ -114,6 +114,9 @@ fn relative_difference(recorded: &[f64], resolved: &[f64]) -> f64 {
 fn controller_values(g: &Gains) -> Vec<f64> {
     let mut v = g.controller.k.to_vec();
     v.extend(g.controller.k_actuator);
+    for r in g.controller.resonators.as_slice() {
+        v.extend([r.omega, r.k[0], r.k[1]]);
+    }
     v
 }
 

@@ -17,6 +17,76 @@ pub struct ControllerGains {
         skip_serializing_if = "Option::is_none"
     )]
     pub k_actuator: Option<f64>,
+    /// Resonators tuned to the span-passing harmonics (catenary-aware design with
+    /// `controller.span_harmonics`): each adds −K_r·r to u, r its oscillator's state.
+    #[serde(default, skip_serializing_if = "Resonators::is_empty")]
+    pub resonators: Resonators,
+}
+
+/// Most resonators a controller carries (a fixed capacity keeps the gains `Copy`).
+pub const MAX_RESONATORS: usize = 4;
+
+/// One resonator: the oscillator r̈ = −ω²·r + (y_d − y) in the state [r, ṙ], and its gain.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Resonator {
+    /// Its frequency ω, rad/s.
+    pub omega: f64,
+    /// Gains on [r, ṙ]: u gets −K·[r, ṙ].
+    #[serde(rename = "K")]
+    pub k: [f64; 2],
+}
+
+/// Up to [`MAX_RESONATORS`] resonators, in order; serialised as a list.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(into = "Vec<Resonator>", try_from = "Vec<Resonator>")]
+pub struct Resonators {
+    items: [Resonator; MAX_RESONATORS],
+    len: usize,
+}
+
+impl Resonators {
+    /// None if there are more than [`MAX_RESONATORS`].
+    pub fn new(list: &[Resonator]) -> Option<Resonators> {
+        if list.len() > MAX_RESONATORS {
+            return None;
+        }
+        let mut items = [Resonator::default(); MAX_RESONATORS];
+        items[..list.len()].copy_from_slice(list);
+        Some(Resonators {
+            items,
+            len: list.len(),
+        })
+    }
+
+    pub fn as_slice(&self) -> &[Resonator] {
+        &self.items[..self.len]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+}
+
+impl From<Resonators> for Vec<Resonator> {
+    fn from(r: Resonators) -> Vec<Resonator> {
+        r.as_slice().to_vec()
+    }
+}
+
+impl TryFrom<Vec<Resonator>> for Resonators {
+    type Error = String;
+    fn try_from(list: Vec<Resonator>) -> Result<Resonators, String> {
+        Resonators::new(&list).ok_or_else(|| {
+            format!(
+                "{} resonators, at most {MAX_RESONATORS} are supported",
+                list.len()
+            )
+        })
+    }
 }
 
 /// Observer gains, in the structure of the chosen observer form.

@@ -6,7 +6,7 @@
 
 use prost::Message;
 
-use crate::gains::{ControllerGains, ObserverGains};
+use crate::gains::{ControllerGains, ObserverGains, Resonator, Resonators, MAX_RESONATORS};
 use crate::scenario::{ObserverForm, Scenario};
 
 /// Generated protobuf types of package `pac.v1`.
@@ -380,6 +380,9 @@ impl Instantiation {
         let (form, gain) = (self.observer.form().as_str(), self.observer.flat());
         let mut controller_gain = self.controller.k.to_vec();
         controller_gain.extend(self.controller.k_actuator);
+        for r in self.controller.resonators.as_slice() {
+            controller_gain.extend([r.omega, r.k[0], r.k[1]]);
+        }
         pb::Instantiate {
             protocol_version: PROTOCOL_VERSION,
             run_id: self.run_id.clone(),
@@ -414,14 +417,33 @@ impl Instantiation {
         let scenario = Scenario::from_toml_str(&m.scenario_toml, std::path::Path::new("<wire>"))
             .map_err(|e| invalid(format!("scenario: {e}")))?;
         let cg = &m.controller_gain;
-        let controller = match cg.len() {
-            5 | 6 => ControllerGains {
+        let resonators: Vec<Resonator> = cg
+            .get(6..)
+            .unwrap_or_default()
+            .chunks(3)
+            .map(|c| Resonator {
+                omega: c[0],
+                k: [
+                    c.get(1).copied().unwrap_or(0.0),
+                    c.get(2).copied().unwrap_or(0.0),
+                ],
+            })
+            .collect();
+        let controller = match (cg.len(), Resonators::new(&resonators)) {
+            (5, _) => ControllerGains {
                 k: [cg[0], cg[1], cg[2], cg[3], cg[4]],
-                k_actuator: cg.get(5).copied(),
+                k_actuator: None,
+                resonators: Resonators::default(),
             },
-            n => {
+            (n, Some(resonators)) if n >= 6 && (n - 6) % 3 == 0 => ControllerGains {
+                k: [cg[0], cg[1], cg[2], cg[3], cg[4]],
+                k_actuator: Some(cg[5]),
+                resonators,
+            },
+            (n, _) => {
                 return Err(invalid(format!(
-                    "{n} controller gains, expected 5 (or 6 with K_actuator)"
+                    "{n} controller gains, expected 5 (or 6 with K_actuator, plus 3 per \
+                     resonator, at most {MAX_RESONATORS})"
                 )))
             }
         };

@@ -271,6 +271,90 @@ fn the_catenary_aware_design_is_verified_and_reproducible_bit_for_bit() {
     ));
 }
 
+/// The design model's closed loop (gains of `d`) at stiffness k: the transfer from the wire
+/// height r to the contact force λ at the frequency ω (its magnitude), by the real form of
+/// (jωI − A_cl)·x = B_w.
+fn force_response(s: &Scenario, d: &Design, k: f64, omega: f64) -> f64 {
+    let p = plant_model::Pantograph::from_config(&s.pantograph);
+    let wire = crate::catenary_aware::WireModel::of(s).unwrap();
+    let tau = s.actuator.as_ref().map_or(0.0, |a| a.time_constant);
+    let g = &d.controller.gains;
+    let omegas: Vec<f64> = g.resonators.as_slice().iter().map(|r| r.omega).collect();
+    let spec = crate::catenary_aware::LoopSpec {
+        wire: &wire,
+        tau,
+        omegas: &omegas,
+        effort: d.controller.robust.as_ref().unwrap().effort_weight,
+        alpha: s.controller.alpha,
+        beta: s.controller.beta,
+        force: s.controller.target_force,
+    };
+    let m = crate::catenary_aware::model(&p, &spec, k);
+    let n = m.a.nrows();
+    // u = k_full·x over [x1, x1', x2, x2', f_a, w, (r, r')...].
+    let mut k_full = vec![
+        -g.k[0],
+        -g.k[1],
+        -g.k[2],
+        -g.k[3],
+        -g.k_actuator.unwrap(),
+        -g.k[4],
+    ];
+    for r in g.resonators.as_slice() {
+        k_full.extend([-r.k[0], -r.k[1]]);
+    }
+    let k_row = nalgebra::DMatrix::from_row_slice(1, n, &k_full);
+    let a = &m.a + &m.b * &k_row;
+    let mut big = nalgebra::DMatrix::zeros(2 * n, 2 * n);
+    big.view_mut((0, 0), (n, n)).copy_from(&-&a);
+    big.view_mut((n, n), (n, n)).copy_from(&-&a);
+    for i in 0..n {
+        big[(i, n + i)] = -omega;
+        big[(n + i, i)] = omega;
+    }
+    let mut rhs = nalgebra::DVector::zeros(2 * n);
+    rhs.rows_mut(0, n).copy_from(&m.bw.column(0));
+    let x = big.lu().solve(&rhs).unwrap();
+    let c = (&m.cz + &m.dzu * &k_row).row(0).into_owned();
+    let re = (&c * x.rows(0, n))[(0, 0)] + m.dzw[(0, 0)];
+    let im = (&c * x.rows(n, n))[(0, 0)];
+    re.hypot(im)
+}
+
+/// With `controller.span_harmonics`, the design model's contact force does not respond to the
+/// wire at the harmonics' frequencies (each resonator is an internal model of its sinusoid),
+/// at both vertices; without them it does; and the resonators' frequencies are n·v/L.
+#[test]
+fn span_harmonic_resonators_null_the_force_response_at_their_frequencies() {
+    let plain = fe_active();
+    let mut s = plain.clone();
+    s.controller.span_harmonics = Some(vec![1, 5]);
+    let polytope = Polytope::new(2000.0, 4500.0);
+    let with = design_for(&s, polytope).unwrap();
+    let without = design_for(&plain, polytope).unwrap();
+    let r = with.controller.gains.resonators;
+    assert_eq!(r.len(), 2);
+    let v = 300.0 / 3.6;
+    let span = 60.0;
+    for (resonator, n) in r.as_slice().iter().zip([1.0, 5.0]) {
+        let omega = resonator.omega;
+        assert!((omega - 2.0 * std::f64::consts::PI * n * v / span).abs() < 1e-12 * omega);
+        for k in [polytope.k_min, polytope.k_max] {
+            let (a, b) = (
+                force_response(&s, &with, k, omega),
+                force_response(&plain, &without, k, omega),
+            );
+            assert!(
+                b > 0.1 && a < 1e-6 * b,
+                "harmonic {n}, k {k}: {a} with, {b} without"
+            );
+        }
+    }
+    // Between the harmonics the loop responds (the resonators are narrow-band).
+    let between = force_response(&s, &with, polytope.k_min, 1.5 * r.as_slice()[0].omega);
+    assert!(between > 0.1, "{between}");
+}
+
 /// Data: the FE line of the shipped FE scenario, linearised at rest under the 120 N uplift,
 /// its driving-point dynamic stiffness D(ω) at a support, a quarter span and mid-span of span
 /// 5 (`catenary_fe::receptance`, checked against a string's closed form and against the time

@@ -268,6 +268,16 @@ pub struct ControllerConfig {
     pub beta: f64,
     /// Desired contact force y_d, N.
     pub target_force: f64,
+    /// Catenary-aware method only: harmonics n of the span-passing frequency v/L (L the span
+    /// length) that the controller rejects with a resonator each (an internal model of the
+    /// line's periodic excitation; at most 4, each 1–40). Needs a constant speed and a line of
+    /// equal spans (two-stiffness or finite element).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub span_harmonics: Option<Vec<u32>>,
+    /// Catenary-aware method only: the weight ρ of the actuator force in the H∞ output
+    /// [λ, ρ·u] (default 0.35, `design::catenary_aware::EFFORT_WEIGHT`), > 0 and ≤ 10.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effort_weight: Option<f64>,
 }
 
 /// Which controller synthesis a scenario uses.
@@ -406,6 +416,16 @@ impl Scenario {
     /// Constant train speed in m/s (None for a speed profile).
     pub fn speed_mps(&self) -> Option<f64> {
         self.train.speed_kmh.map(|v| v / 3.6)
+    }
+
+    /// The train's speed when it is constant over the run (`train.speed_kmh`, or a single
+    /// point of `train.speed_points`), m/s.
+    pub fn constant_speed_mps(&self) -> Option<f64> {
+        match (&self.train.speed_points, self.train.speed_kmh) {
+            (Some(points), _) if points.len() == 1 => Some(points[0][1] / 3.6),
+            (None, Some(v)) => Some(v / 3.6),
+            _ => None,
+        }
     }
 
     /// Number of communication steps N = duration / step (the run has N + 1 samples, k = 0..N).

@@ -191,10 +191,72 @@ impl Scenario {
             ));
         }
         check.finite("controller.target_force", k.target_force, "N")?;
+        if let Some(harmonics) = &k.span_harmonics {
+            self.validate_span_harmonics(check, harmonics)?;
+        }
+        if let Some(rho) = k.effort_weight {
+            if k.method != ControlMethod::CatenaryAware {
+                return Err(check.invalid(
+                    "controller.effort_weight",
+                    "only for controller.method = \"catenary-aware\"",
+                ));
+            }
+            if !(rho > 0.0 && rho <= 10.0) {
+                return Err(check.range(
+                    "controller.effort_weight",
+                    rho,
+                    "0 < effort_weight <= 10",
+                ));
+            }
+        }
 
         let o = &self.observer;
         check.non_negative("observer.gamma", o.gamma, "1/s")?;
         check.finite_array("observer.initial_estimate", &o.initial_estimate)?;
+        Ok(())
+    }
+
+    /// `controller.span_harmonics`: the catenary-aware method, at most 4 distinct harmonics in
+    /// 1–40, a constant speed, and a line of equal spans.
+    fn validate_span_harmonics(
+        &self,
+        check: &Checker,
+        harmonics: &[u32],
+    ) -> Result<(), ScenarioError> {
+        const FIELD: &str = "controller.span_harmonics";
+        if self.controller.method != ControlMethod::CatenaryAware {
+            return Err(check.invalid(FIELD, "only for controller.method = \"catenary-aware\""));
+        }
+        if harmonics.len() > crate::gains::MAX_RESONATORS {
+            return Err(check.invalid(
+                FIELD,
+                &format!(
+                    "{} harmonics: at most {}",
+                    harmonics.len(),
+                    crate::gains::MAX_RESONATORS
+                ),
+            ));
+        }
+        for (i, &n) in harmonics.iter().enumerate() {
+            if !(1..=40).contains(&n) {
+                return Err(check.range(FIELD, n as f64, "whole harmonics 1 to 40"));
+            }
+            if harmonics[..i].contains(&n) {
+                return Err(check.invalid(FIELD, &format!("harmonic {n} is listed twice")));
+            }
+        }
+        if self.constant_speed_mps().is_none_or(|v| v <= 0.0) {
+            return Err(check.invalid(
+                FIELD,
+                "needs a constant speed > 0 (train.speed_kmh, or one point in train.speed_points)",
+            ));
+        }
+        if self.catenary.model == CatenaryModel::SpatialMap {
+            return Err(check.invalid(
+                FIELD,
+                "needs a line of equal spans (two-stiffness or finite-element); a map's spans vary",
+            ));
+        }
         Ok(())
     }
 

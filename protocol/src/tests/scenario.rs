@@ -316,3 +316,44 @@ fn a_missing_fe_file_names_the_key_and_the_file() {
         other => panic!("expected an invalid-key error, got {other:?}"),
     }
 }
+
+const FE_ACTIVE: &str = include_str!("../../../scenarios/fe-active-300kmh.toml");
+
+/// `controller.span_harmonics` and `controller.effort_weight`: catenary-aware only, harmonics
+/// 1–40 at most 4 and distinct, a constant speed, equal spans; the weight in (0, 10].
+#[test]
+fn span_harmonics_and_effort_weight_are_checked_and_named() {
+    let active = |new: &str| {
+        let old = "target_force = 120.0";
+        assert!(FE_ACTIVE.contains(old));
+        FE_ACTIVE.replacen(old, &format!("{old}\n{new}"), 1)
+    };
+    let s = parse(&active("span_harmonics = [1, 5]\neffort_weight = 0.5")).unwrap();
+    assert_eq!(s.controller.span_harmonics, Some(vec![1, 5]));
+    assert_eq!(s.controller.effort_weight, Some(0.5));
+    assert_eq!(s.constant_speed_mps(), Some(300.0 / 3.6));
+    let h = "controller.span_harmonics";
+    assert_eq!(out_of_range_key(&active("span_harmonics = [0]")), h);
+    assert_eq!(out_of_range_key(&active("span_harmonics = [41]")), h);
+    assert_eq!(invalid_key(&active("span_harmonics = [1, 2, 3, 4, 5]")), h);
+    assert_eq!(invalid_key(&active("span_harmonics = [2, 2]")), h);
+    let ramp = active("span_harmonics = [1]").replacen(
+        "speed_points = [[60.0, 300.0]]",
+        "speed_points = [[60.0, 250.0], [300.0, 300.0]]",
+        1,
+    );
+    assert_eq!(invalid_key(&ramp), h);
+    let paper = with("target_force", "span_harmonics = [1]\ntarget_force");
+    assert_eq!(
+        invalid_key(&paper),
+        h,
+        "the paper's method has no resonators"
+    );
+    let w = "controller.effort_weight";
+    assert_eq!(out_of_range_key(&active("effort_weight = 0.0")), w);
+    assert_eq!(out_of_range_key(&active("effort_weight = 11.0")), w);
+    assert_eq!(
+        invalid_key(&with("target_force", "effort_weight = 1.0\ntarget_force")),
+        w
+    );
+}

@@ -17,6 +17,7 @@ fn instantiation() -> Instantiation {
         controller: ControllerGains {
             k: [1.0, 2.0, 3.0, 4.0, -5.0],
             k_actuator: None,
+            resonators: Default::default(),
         },
         observer: ObserverGains::Paper([[0.1, 0.2, 0.3, 0.4], [0.5, 0.6, 0.7, 0.8]]),
         observer_substeps: 3,
@@ -78,6 +79,35 @@ fn instantiation_round_trips_through_the_wire() {
     let bytes = encode(&i.to_message());
     let back = Instantiation::from_message(&decode::<pb::Instantiate>(&bytes).unwrap()).unwrap();
     assert_eq!(back, i);
+}
+
+#[test]
+fn resonators_cross_the_wire_and_a_partial_one_is_refused() {
+    let mut i = instantiation();
+    i.controller.k_actuator = Some(0.25);
+    i.controller.resonators = crate::Resonators::new(&[
+        crate::Resonator {
+            omega: 8.7,
+            k: [1.5, -2.5],
+        },
+        crate::Resonator {
+            omega: 43.6,
+            k: [3.5, 4.5],
+        },
+    ])
+    .unwrap();
+    let m = i.to_message();
+    assert_eq!(m.controller_gain.len(), 6 + 2 * 3);
+    let back = Instantiation::from_message(&decode::<pb::Instantiate>(&encode(&m)).unwrap());
+    assert_eq!(back.unwrap(), i);
+    let mut cut = m.clone();
+    cut.controller_gain.pop();
+    let e = Instantiation::from_message(&cut).unwrap_err().to_string();
+    assert!(e.contains("3 per resonator"), "{e}");
+    let mut many = m;
+    many.controller_gain.extend([1.0; 9]);
+    let e = Instantiation::from_message(&many).unwrap_err().to_string();
+    assert!(e.contains("at most 4"), "{e}");
 }
 
 #[test]
