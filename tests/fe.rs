@@ -207,9 +207,9 @@ fn validate_en50318_prints_the_eight_figures_at_300_kmh() {
 /// Issue 12's comparison, measured by `orchestrator compare`: the catenary-aware design on the
 /// FE line at 300 km/h against the passive pantograph through the same actuator, and the same
 /// method on the paper's lumped plant. Bounds: what the design is accepted on (README table:
-/// σ 0.84× passive raw and 0.83× filtered 0–20 Hz on the FE line, 0.63× on the paper plant; the
-/// issue's 0.7× is not reached on the FE line, and the README says why); Fm within the issue's
-/// 1 N of the target; the figure `--plot` draws.
+/// σ 0.77× passive raw and 0.74× filtered 0–20 Hz on the FE line, 0.25× on the paper plant; the
+/// issue's 0.7× is not reached on the FE line at 300 km/h, and the README says why); Fm within
+/// the issue's 1 N of the target; the figure `--plot` draws.
 #[test]
 fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_plants() {
     let dir = tempfile::tempdir().unwrap();
@@ -236,7 +236,7 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
     let rows: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(dir.path().join("rows.json")).unwrap()).unwrap();
     let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
-    for (row, ratio) in rows.as_array().unwrap().iter().zip([0.9, 0.7]) {
+    for (row, ratio) in rows.as_array().unwrap().iter().zip([0.8, 0.35]) {
         let (c, p) = (&row["controlled"], &row["passive"]);
         assert!(f(c, "std") < ratio * f(p, "std"), "{row}");
         assert!(

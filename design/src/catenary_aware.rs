@@ -10,7 +10,9 @@
 //! wave damping c_w (a tensioned wire loaded at a point radiates waves: its impedance is a
 //! damper). On the FE line c_w is the contact wire's 2·√(T·ρ) and m_w = 0 ([`WireModel::of`]). A wire-height disturbance r (the irregularity the moving contact sees) enters the
 //! contact force λ = k(x1 − r) + c_w·ẋ1 + m_w·ẍ1. The actuator is f_a' = (u − f_a)/τ; the
-//! integrator ẇ = y_d − λ.
+//! integrator ẇ = y_d − λ. With `controller.span_harmonics`, each harmonic n adds a resonator
+//! [r, ṙ], r̈ = −ω²·r + (y_d − λ) at ω = 2π·n·v/L ([`span_harmonic_omegas`]): an internal model
+//! of the line's span-periodic excitation, so the closed loop's force response is zero at ω.
 //!
 //! # Synthesis (one LMI problem on Clarabel, common X for both vertices)
 //!

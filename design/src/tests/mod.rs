@@ -326,7 +326,8 @@ fn force_response(s: &Scenario, d: &Design, k: f64, omega: f64) -> f64 {
 /// at both vertices; without them it does; and the resonators' frequencies are n·v/L.
 #[test]
 fn span_harmonic_resonators_null_the_force_response_at_their_frequencies() {
-    let plain = fe_active();
+    let mut plain = fe_active();
+    plain.controller.span_harmonics = None;
     let mut s = plain.clone();
     s.controller.span_harmonics = Some(vec![1, 5]);
     let polytope = Polytope::new(2000.0, 4500.0);

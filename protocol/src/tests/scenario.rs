@@ -323,10 +323,11 @@ const FE_ACTIVE: &str = include_str!("../../../scenarios/fe-active-300kmh.toml")
 /// 1–40 at most 4 and distinct, a constant speed, equal spans; the weight in (0, 10].
 #[test]
 fn span_harmonics_and_effort_weight_are_checked_and_named() {
+    // The shipped scenario's own `span_harmonics = [1]` replaced by `new`.
     let active = |new: &str| {
-        let old = "target_force = 120.0";
+        let old = "span_harmonics = [1]";
         assert!(FE_ACTIVE.contains(old));
-        FE_ACTIVE.replacen(old, &format!("{old}\n{new}"), 1)
+        FE_ACTIVE.replacen(old, new, 1)
     };
     let s = parse(&active("span_harmonics = [1, 5]\neffort_weight = 0.5")).unwrap();
     assert_eq!(s.controller.span_harmonics, Some(vec![1, 5]));
