@@ -1,9 +1,14 @@
 //! `orchestrator sweep`: a parameter grid (train speed × observer γ) run concurrently against
 //! one set of participant services. Each row is a complete distributed run with its own run id
-//! and its own design, so it equals the single run of that scenario.
+//! and its own design, so it equals the single run of that scenario at that speed. A lumped
+//! scenario keeps its times (duration, window) and gets the grid point's constant speed in
+//! place of any profile; a finite-element scenario of constant speed keeps its stretch of line
+//! instead (its start, EN 50318's evaluated spans and its end, [`crate::compare::at_speed`]).
 
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 
+use protocol::scenario::CatenaryModel;
 use protocol::Scenario;
 use runtime::ZenohArgs;
 use serde::Serialize;
@@ -51,6 +56,31 @@ pub fn parse_grid(text: &str, what: &str) -> Result<Vec<f64>, String> {
         .collect()
 }
 
+/// The scenario of one grid point: `base` (read from `path`) at `speed` km/h with observer
+/// `gamma`.
+pub fn grid_scenario(
+    base: &Scenario,
+    path: &Path,
+    speed: f64,
+    gamma: f64,
+) -> Result<Scenario, OrchestratorError> {
+    let fe = base.catenary.model == CatenaryModel::FiniteElement;
+    let mut s = if fe && base.constant_speed_mps().is_some() {
+        // Over the same stretch of line: the FE line's start and evaluated spans.
+        crate::compare::at_speed(base, path, speed)?
+    } else {
+        // A speed profile is replaced by the grid point's constant speed.
+        let mut s = base.clone();
+        s.train.speed_kmh = Some(speed);
+        s.train.speed_profile = None;
+        s.train.speed_points = None;
+        s
+    };
+    s.observer.gamma = gamma;
+    s.validate(path)?;
+    Ok(s)
+}
+
 /// Runs every combination, at most `jobs` at a time, against services reachable through `args`.
 pub fn run(
     base: &Prepared,
@@ -62,13 +92,7 @@ pub fn run(
     let mut cases = Vec::new();
     for &speed in speeds {
         for &gamma in gammas {
-            let mut s: Scenario = base.scenario.clone();
-            // A grid point runs at constant speed (it replaces any speed profile).
-            s.train.speed_kmh = Some(speed);
-            s.train.speed_profile = None;
-            s.train.speed_points = None;
-            s.observer.gamma = gamma;
-            s.validate(&base.path)?;
+            let s = grid_scenario(&base.scenario, &base.path, speed, gamma)?;
             let design = design::design(&s).map_err(|source| OrchestratorError::Design {
                 scenario: base.path.clone(),
                 source: Box::new(source),
@@ -90,7 +114,7 @@ pub fn run(
                 let run = format!("sweep-{stamp}-{i}");
                 let a = runtime::run_args(args, &run);
                 let (speed_kmh, gamma) = (
-                    case.scenario.train.speed_kmh.unwrap_or(0.0),
+                    case.scenario.constant_speed_mps().map_or(0.0, |v| v * 3.6),
                     case.scenario.observer.gamma,
                 );
                 let outcome =

@@ -139,6 +139,25 @@ fn shipped(name: &str) -> (std::path::PathBuf, Scenario) {
     (path, s)
 }
 
+/// `sweep`: an FE grid point keeps the stretch of line (the shipped 250 km/h scenario from the
+/// 300 km/h one), a lumped one keeps its times and takes the constant speed.
+#[test]
+fn a_sweep_point_keeps_the_fe_lines_spans_and_the_lumped_plants_times() {
+    let (p300, s300) = shipped("fe-active-300kmh.toml");
+    let (_, s250) = shipped("fe-active-250kmh.toml");
+    let g = s300.observer.gamma;
+    assert_eq!(
+        crate::sweep::grid_scenario(&s300, &p300, 250.0, g).unwrap(),
+        s250
+    );
+    let (pr, ramp) = shipped("spatial-speed-ramp.toml");
+    let point = crate::sweep::grid_scenario(&ramp, &pr, 200.0, 30.0).unwrap();
+    assert_eq!(point.train.speed_kmh, Some(200.0));
+    assert_eq!(point.train.speed_points, None);
+    assert_eq!(point.simulation, ramp.simulation);
+    assert_eq!(point.observer.gamma, 30.0);
+}
+
 /// `compare --speeds`: the 300 km/h FE scenario moved to 250 km/h over the same stretch of
 /// line is the shipped 250 km/h scenario (same start, EN 50318 window and end; duration and
 /// evaluate_from for the speed), and a scenario at its own speed is itself. The paper scenario
