@@ -384,7 +384,7 @@ fn role_keys(role: &str) -> (Vec<String>, Vec<String>) {
         )
     } else {
         (
-            ["out", "ready", "failure"]
+            ["out", "copies", "ready", "failure"]
                 .iter()
                 .map(|k| format!("pac/*/{role}/{k}"))
                 .collect(),

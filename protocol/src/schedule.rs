@@ -37,7 +37,8 @@ pub const ORDER: [Role; 3] = [Role::Plant, Role::Observer, Role::Controller];
 
 /// The step of the paper's loop (Fig. 3): y_k and k_k go to the observer, which also takes the
 /// u_k−1 held over the interval that just ended; ẑ_k and y_k go to the controller; u_k goes to
-/// the plant (and, at k + 1, to the observer). The orchestrator records every output.
+/// the plant (and, at k + 1, to the observer). The orchestrator records every output; it gets
+/// them as batched copies (`runtime::copies`), not per step, so it is off the loop's path.
 pub const STEP: [Stage; 3] = [
     Stage {
         role: Role::Plant,
@@ -97,6 +98,17 @@ pub fn inputs_of(role: Role) -> Vec<Role> {
         }
     }
     out
+}
+
+/// The participant that audits `role`'s `out` key for the run (its first consumer): it counts
+/// what it drops there and reports it with its copies, since the orchestrator takes its own
+/// copies in batches and never sees the per-step traffic.
+pub fn auditor_of(role: Role) -> Option<Role> {
+    stage(role)?
+        .consumers
+        .iter()
+        .copied()
+        .find(|r| *r != Role::Orchestrator)
 }
 
 /// Whether need `n` exists at point k of a run that starts at `start`: an output of a step

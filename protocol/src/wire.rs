@@ -17,8 +17,10 @@ pub mod pb {
 pub use pb::Role;
 
 /// Version of the wire protocol; a peer of another version is refused by name.
-/// Version 2 added the [`pb::Envelope`] attachment and per-session liveliness tokens.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// Version 2 added the [`pb::Envelope`] attachment and per-session liveliness tokens; version 3
+/// the orchestrator's batched copies ([`pb::OutputCopies`]) instead of its per-step copy of
+/// every `out` message, and `COMMAND_SALVAGE`.
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// The encoded `google.protobuf.FileDescriptorSet` of `pac/v1/pac.proto`.
 pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/pac_descriptor.bin"));
@@ -277,6 +279,12 @@ pub mod keys {
     /// Per-step outputs of a participant.
     pub fn output(run: &str, role: Role) -> String {
         format!("pac/{run}/{}/out", role.name())
+    }
+
+    /// A participant's batches of the orchestrator's copies of step outputs
+    /// ([`super::pb::OutputCopies`]).
+    pub fn copies(run: &str, role: Role) -> String {
+        format!("pac/{run}/{}/copies", role.name())
     }
 
     /// A participant's checkpoints (only published when the run checkpoints).

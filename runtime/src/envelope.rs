@@ -69,9 +69,10 @@ impl Link {
     /// (counted in `counts`); else the session an Instantiate is addressed to if not this one.
     pub(crate) fn filter(
         &self,
-    ) -> impl Fn(&zenoh::sample::Sample) -> Option<Option<String>> + Send + Sync {
+        counts: RejectCounts,
+    ) -> impl Fn(&zenoh::sample::Sample) -> Option<Option<String>> + Send + Sync + 'static {
         let (expected, run, me) = (self.envelope.clone(), self.run.clone(), self.id.clone());
-        let (counts, keys) = (self.rejected.clone(), self.keys.clone());
+        let keys = self.keys.clone();
         move |sample| {
             match open(keys.as_deref(), sample, &expected, &run) {
                 Ok(to) => Some((!to.is_empty() && to != me).then_some(to)),
@@ -116,24 +117,26 @@ impl Link {
         Ok(())
     }
 
-    /// Counts, without delivering anything, the messages under `key` that this link would
-    /// drop: the orchestrator's view of rogue traffic on every key of its run. Counted into
-    /// the returned counters, apart from the link's own.
-    pub fn audit(&mut self, key: &str) -> Result<RejectCounts, RuntimeError> {
+    /// Counts, without delivering anything, the messages under each of `keys` that this link
+    /// would drop: the orchestrator's view of rogue traffic on the keys of its run. Counted
+    /// into the returned counters, apart from the link's own.
+    pub fn audit(&mut self, keys: &[String]) -> Result<RejectCounts, RuntimeError> {
         let counts: RejectCounts = Arc::new(Default::default());
-        let (expected, run, shared) = (self.envelope.clone(), self.run.clone(), counts.clone());
-        let keys = self.keys.clone();
-        let sub = self
-            .session
-            .declare_subscriber(key.to_string())
-            .callback(move |sample| {
-                if let Err(why) = open(keys.as_deref(), &sample, &expected, &run) {
-                    shared[why.index()].fetch_add(1, Ordering::Relaxed);
-                }
-            })
-            .wait()
-            .map_err(zerr)?;
-        self.subscribers.push(sub);
+        for key in keys {
+            let (expected, run, shared) = (self.envelope.clone(), self.run.clone(), counts.clone());
+            let message_keys = self.keys.clone();
+            let sub = self
+                .session
+                .declare_subscriber(key.to_string())
+                .callback(move |sample| {
+                    if let Err(why) = open(message_keys.as_deref(), &sample, &expected, &run) {
+                        shared[why.index()].fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+                .wait()
+                .map_err(zerr)?;
+            self.subscribers.push(sub);
+        }
         Ok(counts)
     }
 
@@ -146,20 +149,12 @@ impl Link {
         expected: u64,
         step_of: impl Fn(&M) -> u64,
     ) -> Option<M> {
-        match wire::decode::<M>(bytes) {
-            Ok(m) if step_of(&m) == expected => Some(m),
-            Ok(_) => {
-                self.count_rejection(Rejection::UnexpectedStep);
-                None
-            }
-            Err(_) => {
-                self.count_rejection(Rejection::Undecodable);
-                None
-            }
-        }
+        accept_counted(bytes, expected, step_of, &self.rejected)
     }
 
-    /// Waits for the step-`expected` message on `key` (see [`Link::accept_step`]).
+    /// Waits for the step-`expected` message on `key` (see [`Link::accept_step`]). What is
+    /// dropped on a key this participant audits is counted with the audit; what it takes is
+    /// retained for a salvage when it keeps copies.
     pub fn next_step<M: prost::Message + Default>(
         &mut self,
         key: &str,
@@ -167,11 +162,35 @@ impl Link {
         expected: u64,
         step_of: impl Fn(&M) -> u64,
     ) -> Result<M, RuntimeError> {
+        let counts = match self.audited_keys.contains(key) {
+            true => self.audited.clone(),
+            false => self.rejected.clone(),
+        };
         loop {
             let bytes = self.next(key, what)?;
-            if let Some(m) = self.accept_step(&bytes, expected, &step_of) {
+            if let Some(m) = accept_counted(&bytes, expected, &step_of, &counts) {
+                if let (Some(copies), Some(from)) = (&self.copies, wire::keys::role_in(key)) {
+                    if key.ends_with("/out") {
+                        copies.retain(from, &bytes);
+                    }
+                }
                 return Ok(m);
             }
         }
     }
+}
+
+fn accept_counted<M: prost::Message + Default>(
+    bytes: &[u8],
+    expected: u64,
+    step_of: impl Fn(&M) -> u64,
+    counts: &RejectCounts,
+) -> Option<M> {
+    let why = match wire::decode::<M>(bytes) {
+        Ok(m) if step_of(&m) == expected => return Some(m),
+        Ok(_) => Rejection::UnexpectedStep,
+        Err(_) => Rejection::Undecodable,
+    };
+    counts[why.index()].fetch_add(1, Ordering::Relaxed);
+    None
 }

@@ -185,9 +185,15 @@ pub fn step_to_end(
         reason: "the schedule has no stage for this role".into(),
     })?;
     let run = link.run_id().to_string();
-    for from in schedule::inputs_of(role) {
-        link.subscribe(&keys::output(&run, from))?;
+    let inputs = schedule::inputs_of(role);
+    for from in &inputs {
+        let key = keys::output(&run, *from);
+        match schedule::auditor_of(*from) == Some(role) {
+            true => link.subscribe_audited(&key)?,
+            false => link.subscribe(&key)?,
+        }
     }
+    link.keep_copies(&inputs);
     link.ready(stage.consumers)?;
     link.wait_start()?;
     if schedule::ORDER.first() == Some(&role) {
@@ -206,6 +212,8 @@ pub fn step_to_end(
     );
     let fail = |link: &mut Link, k: u64, fault: Fault| match fault {
         Fault::Unit { message, error } => {
+            // The orchestrator records every step before the failed one.
+            link.flush_copies();
             link.report_failure(k, &message);
             error
         }
@@ -219,7 +227,7 @@ pub fn step_to_end(
         let message = unit
             .output(k, t, &received)
             .map_err(|f| fail(&mut link, k, f))?;
-        link.put(&output, message)?;
+        link.put_step(&output, message, k == n)?;
         if k == n {
             break;
         }

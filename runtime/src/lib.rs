@@ -14,6 +14,7 @@
 
 mod args;
 pub mod cli;
+pub mod copies;
 mod envelope;
 mod error;
 mod handshake;
@@ -41,11 +42,12 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
-/// A bulk subscription's unfinished batch and its sample count.
-type BulkBuffer = std::sync::Arc<std::sync::Mutex<(Vec<(String, Vec<u8>)>, u64)>>;
-
 /// How much longer than the orchestrator a participant waits for a step's input.
 pub const PARTICIPANT_TIMEOUT_MARGIN: Duration = Duration::from_secs(2);
+
+/// How long the liveliness query that confirms a guarded token's withdrawal may take
+/// ([`Link::token_answers`]); within the 2 s in which a lost participant must be named.
+const TOKEN_QUERY_TIMEOUT: Duration = Duration::from_millis(300);
 
 /// Counts of dropped messages, by [`Rejection`] (shared with the session's callbacks).
 pub type RejectCounts = Arc<[AtomicU64; Rejection::COUNT]>;
@@ -62,7 +64,8 @@ enum Incoming {
         key: String,
         alive: bool,
     },
-    /// Data delivered in bulk (see [`Link::subscribe_bulk`]).
+    /// Data delivered in bulk: the orchestrator's copies split back into step messages
+    /// ([`Link::subscribe_copies`]).
     Batch(Vec<(String, Vec<u8>)>),
 }
 
@@ -104,8 +107,12 @@ pub struct Link {
     fresh: Vec<String>,
     guarded: HashSet<String>,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
-    /// The partial batches of bulk subscriptions (see [`Link::flush_bulk`]).
-    bulk: Vec<BulkBuffer>,
+    /// A participant's copies of its outputs for the orchestrator ([`copies`]).
+    copies: Option<copies::Copies>,
+    /// Rejections on the `out` keys this participant audits for the run (reported in its
+    /// copies), and those keys.
+    audited: RejectCounts,
+    audited_keys: HashSet<String>,
     liveliness_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     tokens: Vec<zenoh::liveliness::LivelinessToken>,
 }
@@ -155,7 +162,9 @@ impl Link {
             fresh: Vec::new(),
             guarded: HashSet::new(),
             subscribers: Vec::new(),
-            bulk: Vec::new(),
+            copies: None,
+            audited: Arc::new(Default::default()),
+            audited_keys: HashSet::new(),
             liveliness_subscribers: Vec::new(),
             tokens: Vec::new(),
         };
@@ -189,8 +198,25 @@ impl Link {
 
     /// Subscribes to a key expression; its samples land in the link's inbox.
     pub fn subscribe(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let filter = self.filter(self.rejected.clone());
+        self.subscribe_filtered(key, filter)
+    }
+
+    /// Subscribes to another participant's `out` key that this one audits for the run: what
+    /// it drops there is counted apart and reported to the orchestrator with its copies (the
+    /// orchestrator does not receive the per-step traffic).
+    pub fn subscribe_audited(&mut self, key: &str) -> Result<(), RuntimeError> {
+        self.audited_keys.insert(key.to_string());
+        let filter = self.filter(self.audited.clone());
+        self.subscribe_filtered(key, filter)
+    }
+
+    fn subscribe_filtered(
+        &mut self,
+        key: &str,
+        filter: impl Fn(&zenoh::sample::Sample) -> Option<Option<String>> + Send + Sync + 'static,
+    ) -> Result<(), RuntimeError> {
         let tx = self.tx.clone();
-        let filter = self.filter();
         let sub = self
             .session
             .declare_subscriber(key.to_string())
@@ -210,85 +236,34 @@ impl Link {
         Ok(())
     }
 
-    /// Subscribes to keys whose samples are handed over in batches of `every` (and the rest once
-    /// `total` samples have arrived): for a listener off the critical path, such as the
-    /// orchestrator, this saves a thread wake-up per message while the participants step.
-    pub fn subscribe_bulk(
-        &mut self,
-        keys: &[String],
-        every: usize,
-        total: u64,
-    ) -> Result<(), RuntimeError> {
-        let shared: BulkBuffer = std::sync::Arc::new(std::sync::Mutex::new((Vec::new(), 0u64)));
-        self.bulk.push(shared.clone());
-        for key in keys {
-            let (tx, shared) = (self.tx.clone(), shared.clone());
-            let filter = self.filter();
-            let sub = self
-                .session
-                .declare_subscriber(key.clone())
-                .callback(move |sample| {
-                    if filter(&sample).is_none() {
-                        return;
-                    }
-                    let Ok(mut guard) = shared.lock() else { return };
-                    let (batch, count) = &mut *guard;
-                    batch.push((
-                        sample.key_expr().as_str().to_string(),
-                        sample.payload().to_bytes().into_owned(),
-                    ));
-                    *count += 1;
-                    if batch.len() >= every || *count >= total {
-                        let _ = tx.send(Incoming::Batch(std::mem::take(batch)));
-                    }
-                })
-                .wait()
-                .map_err(zerr)?;
-            self.subscribers.push(sub);
-        }
-        Ok(())
-    }
-
-    /// Moves what bulk subscriptions hold in unfinished batches into the buffers: when a run
-    /// fails, the orchestrator still gets every message that reached it.
-    /// Waits up to `grace` for messages still in flight (the survivors' last outputs), then
-    /// flushes; see [`Link::flush_bulk`].
+    /// Moves what is still in flight into the buffers: when a run fails, the orchestrator
+    /// still gets every message that reached it. Waits up to `grace` for messages still on
+    /// the way (the survivors' last outputs and salvaged copies), then takes what is queued.
     pub fn drain_for(&mut self, grace: Duration) {
         let deadline = Instant::now() + grace;
         while let Some(left) = deadline.checked_duration_since(Instant::now()) {
             match self.rx.recv_timeout(left) {
-                Ok(Incoming::Data { key, payload, .. }) => {
-                    self.pending.entry(key).or_default().push_back(payload)
-                }
-                Ok(Incoming::Batch(items)) => {
-                    for (key, payload) in items {
-                        self.pending.entry(key).or_default().push_back(payload);
-                    }
-                }
-                Ok(Incoming::Liveliness { .. }) => {}
+                Ok(item) => self.buffer_data(item),
                 Err(_) => break,
             }
         }
-        self.flush_bulk();
+        while let Ok(item) = self.rx.try_recv() {
+            self.buffer_data(item);
+        }
     }
 
-    pub fn flush_bulk(&mut self) {
-        while let Ok(item) = self.rx.try_recv() {
-            // Failures and losses were already reported; only the data matters now.
-            if let Incoming::Data { key, payload, .. } = item {
-                self.pending.entry(key).or_default().push_back(payload);
-            } else if let Incoming::Batch(items) = item {
+    /// Buffers an item's data; failures and losses were already reported.
+    fn buffer_data(&mut self, item: Incoming) {
+        match item {
+            Incoming::Data { key, payload, .. } => {
+                self.pending.entry(key).or_default().push_back(payload)
+            }
+            Incoming::Batch(items) => {
                 for (key, payload) in items {
                     self.pending.entry(key).or_default().push_back(payload);
                 }
             }
-        }
-        for shared in &self.bulk {
-            if let Ok(mut guard) = shared.lock() {
-                for (key, payload) in std::mem::take(&mut guard.0) {
-                    self.pending.entry(key).or_default().push_back(payload);
-                }
-            }
+            Incoming::Liveliness { .. } => {}
         }
     }
 
@@ -384,6 +359,31 @@ impl Link {
         self.keys.is_some()
     }
 
+    /// Whether the liveliness token `key` is still declared somewhere this session can reach:
+    /// a liveliness query, answered from the network's declarations. A session that closed or
+    /// was killed, or whose links are cut, has none.
+    fn token_answers(&self, key: &str) -> bool {
+        let asked = Instant::now();
+        let Ok(replies) = self
+            .session
+            .liveliness()
+            .get(key.to_string())
+            .timeout(TOKEN_QUERY_TIMEOUT)
+            .wait()
+        else {
+            return false;
+        };
+        let mut found = false;
+        while let Ok(reply) = replies.recv() {
+            found |= reply.result().is_ok();
+        }
+        tracing::debug!(
+            "{key} withdrawn; still declared: {found} (asked in {:.1} ms)",
+            asked.elapsed().as_secs_f64() * 1e3
+        );
+        found
+    }
+
     /// Moves one incoming item into the buffers; control and failures become errors.
     fn absorb(&mut self, item: Incoming) -> Result<(), RuntimeError> {
         match item {
@@ -393,6 +393,10 @@ impl Link {
                         self.live_order.push(key.clone());
                         self.fresh.push(key);
                     }
+                } else if self.guarded.contains(&key) && self.token_answers(&key) {
+                    // A guarded token withdrawn while its session still answers: a route to
+                    // it closed, not the session (peers replacing a duplicate transport). It
+                    // stays, in its place.
                 } else {
                     self.live.remove(&key);
                     self.live_order.retain(|k| *k != key);
@@ -430,8 +434,17 @@ impl Link {
                         self.count_rejection(Rejection::Undecodable);
                         return Ok(());
                     };
-                    if c.command() == pb::control::Command::Terminate {
-                        return Err(RuntimeError::Terminated { reason: c.reason });
+                    match c.command() {
+                        pb::control::Command::Terminate => {
+                            return Err(RuntimeError::Terminated { reason: c.reason })
+                        }
+                        pb::control::Command::Salvage => {
+                            if let Some(copies) = &self.copies {
+                                copies.salvage();
+                            }
+                            return Ok(());
+                        }
+                        _ => {}
                     }
                 }
                 if key.ends_with("/failure") {
@@ -678,7 +691,11 @@ impl Link {
                 parts.join(", ")
             );
         }
-        let Link { session, .. } = self;
+        let Link {
+            session, copies, ..
+        } = self;
+        // The last copies leave before the session closes.
+        drop(copies);
         let _ = session.close().wait();
     }
 

@@ -15,7 +15,9 @@ import tomllib
 import zenoh
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
+# The orchestrator takes its copies of our outputs in batches of at most this many steps.
+COPY_BATCH = 64
 
 
 def message_classes(descriptor_path):
@@ -23,7 +25,8 @@ def message_classes(descriptor_path):
     pool = descriptor_pool.DescriptorPool()
     for f in fds.file:
         pool.Add(f)
-    names = ["Envelope", "Instantiate", "Ready", "Control", "PlantOutput", "ObserverOutput", "ControllerOutput", "Failure"]
+    names = ["Envelope", "Instantiate", "Ready", "Control", "PlantOutput", "ObserverOutput", "ControllerOutput", "Failure",
+             "OutputCopies", "StepCopy"]
     return {n: message_factory.GetMessageClass(pool.FindMessageTypeByName("pac.v1." + n)) for n in names}
 
 
@@ -126,7 +129,11 @@ def main():
                 break
 
     # The control law of controller/src/lib.rs: trapezoidal integrator, u = 0 - K·[zhat; w].
+    # Each u_k goes to the plant and the observer on controller/out; the orchestrator's copy goes
+    # in a batch on controller/copies (this participant steps fast enough that it needs no timer
+    # for a batch's age).
     w, last_y = 0.0, 0.0
+    copies = []
     for k in range(n + 1):
         est = pb["ObserverOutput"].FromString(next_on(key("observer", "out"), "zhat_k"))
         plant = pb["PlantOutput"].FromString(next_on(key("plant", "out"), "y_k"))
@@ -141,6 +148,10 @@ def main():
         u = 0.0 - dot
         out = pb["ControllerOutput"](step=k, t=k * h, actuation=u, integral=w)
         put(key("controller", "out"), out.SerializeToString())
+        copies.append(pb["StepCopy"](role=3, message=out.SerializeToString()))
+        if len(copies) == COPY_BATCH or k == n:
+            put(key("controller", "copies"), pb["OutputCopies"](copies=copies).SerializeToString())
+            copies = []
         last_y = y
 
     # Stay until the orchestrator ends the run.

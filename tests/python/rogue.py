@@ -16,6 +16,9 @@ import threading
 import zenoh
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
+# The run's protocol version (protocol::wire::PROTOCOL_VERSION); version 1 is the old one.
+PROTOCOL_VERSION = 3
+
 
 def classes(path):
     fds = descriptor_pb2.FileDescriptorSet.FromString(open(path, "rb").read())
@@ -67,8 +70,8 @@ def main():
     message = PlantOutput(step=3, t=0.003, position=0.25, stiffness=3600.0, force=1.0,
                           state=[0.0, 0.0, 0.0, 0.0]).SerializeToString()
     old = Envelope(protocol_version=1, run_id=args.run).SerializeToString()
-    other = Envelope(protocol_version=2, run_id=args.run + "-other").SerializeToString()
-    ours = Envelope(protocol_version=2, run_id=args.run).SerializeToString()
+    other = Envelope(protocol_version=PROTOCOL_VERSION, run_id=args.run + "-other").SerializeToString()
+    ours = Envelope(protocol_version=PROTOCOL_VERSION, run_id=args.run).SerializeToString()
     sent = {"garbage": 0, "old-version": 0, "other-run": 0, "bad-payload": 0}
     for k in args.keys:
         publishers[k].put(b"\xff\x00garbage\x17")

@@ -16,9 +16,6 @@ use crate::resume::Plan;
 use crate::sink::RowSink;
 use crate::Prepared;
 
-/// Steps of outputs the orchestrator takes per wake-up.
-const BULK_STEPS: usize = 64;
-
 /// How long to wait for an answer before repeating a handshake message.
 const RETRY: Duration = Duration::from_millis(500);
 
@@ -59,7 +56,7 @@ pub(super) fn drive<P: FnMut(u64)>(
     let scenario = &prepared.scenario;
     let timeout = args.timeout();
     let start = plan.start_step();
-    let (outputs, audit) = subscribe(link, run, scenario.steps() + 1 - start, plan)?;
+    let subscribed = subscribe(link, run, plan)?;
     if wait_alive {
         // Started or attached participants are waited for; services start an instance per run
         // when the first (unaddressed) Instantiate arrives, so for them the Instantiate loop is
@@ -85,30 +82,25 @@ pub(super) fn drive<P: FnMut(u64)>(
         message: &recorded,
         refused: &mut refused,
     };
-    collect(link, spec, &outputs, claimants, sink)?;
+    collect(link, spec, &subscribed, claimants, sink)?;
     Ok(Driven {
         hosts,
         stepping_seconds: started.elapsed().as_secs_f64(),
-        ignored: ignored(link, &audit),
+        ignored: ignored(link, &subscribed),
         refused,
     })
 }
 
-/// The run's subscriptions, all declared before anything is sent: the outputs (in bulk: the
-/// orchestrator is off the critical path), checkpoints, readiness, liveliness, and the audit of
-/// everything on the run's keys that is not its own traffic. Returns the output keys in
-/// [`Role::PARTICIPANTS`] order and the audit's counters.
-fn subscribe(
-    link: &mut Link,
-    run: &str,
-    steps: u64,
-    plan: &Plan,
-) -> Result<(Vec<String>, RejectCounts), RuntimeError> {
+/// The run's subscriptions, all declared before anything is sent: the participants' copies of
+/// their outputs (in batches: the orchestrator is off the critical path), checkpoints,
+/// readiness, liveliness, and the audit of everything on the run's keys that is not its own
+/// traffic. Returns the output keys in [`Role::PARTICIPANTS`] order and the audits.
+fn subscribe(link: &mut Link, run: &str, plan: &Plan) -> Result<Subscribed, RuntimeError> {
     let outputs: Vec<String> = Role::PARTICIPANTS
         .iter()
         .map(|r| keys::output(run, *r))
         .collect();
-    link.subscribe_bulk(&outputs, 3 * BULK_STEPS, 3 * steps)?;
+    let (copy_audit, salvaging) = link.subscribe_copies(plan.start_step())?;
     if plan.checkpoint_every != 0 {
         for role in Role::PARTICIPANTS {
             link.subscribe(&keys::checkpoint(run, role))?;
@@ -117,8 +109,31 @@ fn subscribe(
     link.subscribe(&keys::ready_any(run))?;
     link.watch_liveliness(&keys::alive_any(run))?;
     link.watch_liveliness(&keys::subscribed_any(run))?;
-    let audit = link.audit(&format!("pac/{run}/**"))?;
-    Ok((outputs, audit))
+    // Every key of the run but the per-step `out` keys (a subscription there would bring
+    // every step's messages back to the orchestrator): their consumers audit those.
+    let audit = link.audit(&[
+        format!("pac/{run}/*"),
+        format!("pac/{run}/*/instantiate"),
+        format!("pac/{run}/*/ready"),
+        format!("pac/{run}/*/failure"),
+        format!("pac/{run}/*/checkpoint"),
+        format!("pac/{run}/*/copies"),
+        format!("pac/{run}/*/*/*/**"),
+    ])?;
+    Ok(Subscribed {
+        outputs,
+        audit,
+        copy_audit,
+        salvaging,
+    })
+}
+
+/// What [`subscribe`] set up.
+struct Subscribed {
+    outputs: Vec<String>,
+    audit: RejectCounts,
+    copy_audit: runtime::copies::CopyAudit,
+    salvaging: runtime::copies::Salvaging,
 }
 
 /// Sends each participant its Instantiate until every one answered Ready (a lost message is
@@ -272,7 +287,7 @@ struct Claimants<'a> {
 fn collect<P: FnMut(u64)>(
     link: &mut Link,
     spec: &RunSpec<'_>,
-    outputs: &[String],
+    subscribed: &Subscribed,
     claimants: Claimants<'_>,
     sink: &mut RowSink<'_, P>,
 ) -> Result<(), RuntimeError> {
@@ -286,7 +301,7 @@ fn collect<P: FnMut(u64)>(
     let mut failed: Option<RuntimeError> = None;
     let mut last_complete = Instant::now();
     for k in plan.start_step()..=n {
-        let sample = step_sample(link, outputs, k, h, &mut failed, &mut sink.recorder)
+        let sample = step_sample(link, subscribed, k, h, &mut failed, &mut sink.recorder)
             .map_err(|e| noticed(e, last_complete))?;
         if wire::is_checkpoint(every, k, n) {
             crate::resume::record_checkpoints(link, run, k, &mut sink.recorder)
@@ -311,21 +326,40 @@ fn collect<P: FnMut(u64)>(
 /// Step k's three outputs, recorded verbatim, as the row the engine assembles.
 fn step_sample(
     link: &mut Link,
-    outputs: &[String],
+    subscribed: &Subscribed,
     k: u64,
     h: f64,
     failed: &mut Option<RuntimeError>,
     recorder: &mut Option<&mut Recorder>,
 ) -> Result<Sample, RuntimeError> {
-    let (p, p_bytes) = fetch(link, &outputs[0], "the plant's outputs", k, failed, {
-        |m: &pb::PlantOutput| m.step
-    })?;
-    let (o, o_bytes) = fetch(link, &outputs[1], "the observer's outputs", k, failed, {
-        |m: &pb::ObserverOutput| m.step
-    })?;
-    let (c, c_bytes) = fetch(link, &outputs[2], "the controller's outputs", k, failed, {
-        |m: &pb::ControllerOutput| m.step
-    })?;
+    let (outputs, salvaging) = (&subscribed.outputs, &subscribed.salvaging);
+    let (p, p_bytes) = fetch(
+        link,
+        &outputs[0],
+        "the plant's outputs",
+        k,
+        failed,
+        salvaging,
+        { |m: &pb::PlantOutput| m.step },
+    )?;
+    let (o, o_bytes) = fetch(
+        link,
+        &outputs[1],
+        "the observer's outputs",
+        k,
+        failed,
+        salvaging,
+        { |m: &pb::ObserverOutput| m.step },
+    )?;
+    let (c, c_bytes) = fetch(
+        link,
+        &outputs[2],
+        "the controller's outputs",
+        k,
+        failed,
+        salvaging,
+        { |m: &pb::ControllerOutput| m.step },
+    )?;
     record(recorder, topic::PLANT_OUT, k, &p_bytes)?;
     record(recorder, topic::OBSERVER_OUT, k, &o_bytes)?;
     record(recorder, topic::CONTROLLER_OUT, k, &c_bytes)?;
@@ -333,8 +367,9 @@ fn step_sample(
 }
 
 /// The dropped messages by kind: envelope and tag rejections from the audit (it sees every
-/// key), decoding ones from the step loop.
-fn ignored(link: &Link, audit: &RejectCounts) -> [u64; Rejection::COUNT] {
+/// key but the `out` ones), decoding ones from the orchestrator's own reading, and what the
+/// participants report of the `out` keys they audit.
+fn ignored(link: &Link, subscribed: &Subscribed) -> [u64; Rejection::COUNT] {
     let mut ignored = link.rejected();
     for why in [
         Rejection::NoEnvelope,
@@ -342,7 +377,15 @@ fn ignored(link: &Link, audit: &RejectCounts) -> [u64; Rejection::COUNT] {
         Rejection::OtherRun,
         Rejection::Unauthenticated,
     ] {
-        ignored[why.index()] = audit[why.index()].load(std::sync::atomic::Ordering::Relaxed);
+        ignored[why.index()] =
+            subscribed.audit[why.index()].load(std::sync::atomic::Ordering::Relaxed);
+    }
+    if let Ok(reported) = subscribed.copy_audit.lock() {
+        for participant in reported.iter() {
+            for (total, n) in ignored.iter_mut().zip(participant) {
+                *total += n;
+            }
+        }
     }
     ignored
 }
@@ -373,14 +416,19 @@ fn fetch<M: prost::Message + Default>(
     what: &str,
     k: u64,
     failed: &mut Option<RuntimeError>,
+    salvaging: &runtime::copies::Salvaging,
     step_of: impl Fn(&M) -> u64,
 ) -> Result<(M, Vec<u8>), RuntimeError> {
     loop {
         let bytes = if failed.is_none() {
-            match next_in_bulk(link, key, what) {
+            match link.next(key, what) {
                 Ok(bytes) => Some(bytes),
                 Err(e @ (RuntimeError::Lost { .. } | RuntimeError::Failure { .. })) => {
-                    // The survivors' outputs of the last steps may still be on the wire.
+                    // The survivors' last outputs may still be on the wire, and they hold
+                    // what the lost one computed but did not send.
+                    if let Err(e) = link.salvage(salvaging) {
+                        tracing::warn!("could not ask for the survivors' copies: {e}");
+                    }
                     link.drain_for(FAILURE_GRACE);
                     *failed = Some(e);
                     None
@@ -410,32 +458,6 @@ fn fetch<M: prost::Message + Default>(
         };
         if let Some(m) = link.accept_step(&bytes, k, &step_of) {
             return Ok((m, bytes));
-        }
-    }
-}
-
-/// How often a waiting orchestrator takes the unfinished batches of its bulk subscriptions.
-const BULK_FLUSH: Duration = Duration::from_millis(50);
-
-/// The next message on a bulk-subscribed `key`: when a participant is slow, the batch it
-/// would complete is taken unfinished, so the step timeout counts from its last message.
-fn next_in_bulk(link: &mut Link, key: &str, what: &str) -> Result<Vec<u8>, RuntimeError> {
-    let timeout = link.wait_timeout();
-    let deadline = std::time::Instant::now() + timeout;
-    loop {
-        let left = deadline.saturating_duration_since(std::time::Instant::now());
-        if let Some(bytes) = link.next_within(key, left.min(BULK_FLUSH))? {
-            return Ok(bytes);
-        }
-        link.flush_bulk();
-        if let Some(bytes) = link.take_pending(key) {
-            return Ok(bytes);
-        }
-        if left.is_zero() {
-            return Err(RuntimeError::Timeout {
-                what: what.to_string(),
-                seconds: timeout.as_secs_f64(),
-            });
         }
     }
 }
