@@ -21,6 +21,7 @@ pub mod socket_ring;
 pub mod structure;
 pub mod summary;
 pub mod sweep;
+pub mod sweep_bench;
 pub mod validate;
 
 use std::path::{Path, PathBuf};

@@ -25,7 +25,6 @@ pub struct SweepRow {
     pub steps_per_s: f64,
 }
 
-/// Parses `a:b:step` (inclusive) or a comma list.
 /// One result slot per grid point, filled by the worker that ran it.
 type Slots = Arc<Mutex<Vec<Option<Result<SweepRow, OrchestratorError>>>>>;
 
@@ -89,6 +88,16 @@ pub fn run(
     jobs: usize,
     args: &ZenohArgs,
 ) -> Result<Vec<SweepRow>, OrchestratorError> {
+    let cases = cases(base, speeds, gammas)?;
+    run_cases(&cases, jobs, args).into_iter().collect()
+}
+
+/// The grid's scenarios, in speed-major order, each with its own design.
+pub fn cases(
+    base: &Prepared,
+    speeds: &[f64],
+    gammas: &[f64],
+) -> Result<Vec<Prepared>, OrchestratorError> {
     let mut cases = Vec::new();
     for &speed in speeds {
         for &gamma in gammas {
@@ -100,6 +109,16 @@ pub fn run(
             cases.push(Prepared::solved(&base.path, s, design));
         }
     }
+    Ok(cases)
+}
+
+/// Runs `cases`, at most `jobs` at a time, against the services (each with a run id of its
+/// own); one outcome per case, in order.
+pub fn run_cases(
+    cases: &[Prepared],
+    jobs: usize,
+    args: &ZenohArgs,
+) -> Vec<Result<SweepRow, OrchestratorError>> {
     let queue = Arc::new(Mutex::new((0..cases.len()).collect::<Vec<_>>()));
     let results: Slots = Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
     let stamp = unique_suffix();
@@ -143,10 +162,11 @@ pub fn run(
         .unwrap_or_default();
     results
         .into_iter()
-        .map(|r| {
+        .zip(cases)
+        .map(|(r, case)| {
             r.unwrap_or_else(|| {
                 Err(OrchestratorError::Csv {
-                    path: base.path.clone(),
+                    path: case.path.clone(),
                     line: 0,
                     message: "a sweep case did not run".into(),
                 })

@@ -571,6 +571,28 @@ impl Link {
         }
     }
 
+    /// As [`Link::wait_any`], but also returns (true) as soon as a session claims one of
+    /// `unclaimed` roles: a participant a service has just started for the run, whose first
+    /// Instantiate went out before it was subscribed, is sent it again at once instead of
+    /// after the retry interval.
+    pub fn wait_any_or_claim(
+        &mut self,
+        keys: &[String],
+        unclaimed: &[Role],
+        timeout: Duration,
+    ) -> Result<bool, RuntimeError> {
+        let has = |link: &Link| {
+            keys.iter()
+                .any(|k| link.pending.get(k).is_some_and(|q| !q.is_empty()))
+                || unclaimed.iter().any(|r| !link.claims(*r).is_empty())
+        };
+        match self.wait_until("messages", timeout, |link| Ok(has(link))) {
+            Ok(()) => Ok(true),
+            Err(RuntimeError::Timeout { .. }) => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+
     /// Waits until liveliness tokens `keys` are all present.
     pub fn wait_tokens(
         &mut self,

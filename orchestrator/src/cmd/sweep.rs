@@ -15,9 +15,16 @@ pub struct Args {
     /// Runs at a time.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
-    /// Also write the rows as JSON.
+    /// Also write the rows (with --bench: the bench report) as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Instead of the table: time the grid against the services at 1, 2 and 4 runs at a time
+    /// and as runs spawned one after the other, in alternating rounds (runs/s and ratios).
+    #[arg(long)]
+    pub bench: bool,
+    /// Rounds of the bench (medians are reported).
+    #[arg(long, default_value_t = 3, requires = "bench")]
+    pub rounds: usize,
     #[command(flatten)]
     pub zenoh: runtime::ZenohArgs,
 }
@@ -29,6 +36,8 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         gammas,
         jobs,
         json,
+        bench,
+        rounds,
         zenoh,
     } = args;
     let prepared = orchestrator::prepare(&scenario)?;
@@ -38,6 +47,12 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         Some(g) => sweep::parse_grid(&g, "gammas").map_err(grid_error)?,
         None => vec![prepared.scenario.observer.gamma],
     };
+    if bench {
+        let cases = sweep::cases(&prepared, &speeds, &gammas)?;
+        let report = orchestrator::sweep_bench::bench(&cases, &zenoh, rounds)?;
+        print!("{}", orchestrator::sweep_bench::report(&report));
+        return write_json(json.as_deref(), &report);
+    }
     let rows = sweep::run(&prepared, &speeds, &gammas, jobs, &zenoh)?;
     print!("{}", sweep::table(&rows));
     write_json(json.as_deref(), &rows)?;

@@ -180,7 +180,12 @@ fn instantiate(
                 None => link.put(&key, m)?,
             }
         }
-        for (role, host) in answers(link, run, &waiting, recorder, start)? {
+        let unclaimed: Vec<Role> = waiting
+            .iter()
+            .copied()
+            .filter(|r| holders[participant_index(*r)].is_none())
+            .collect();
+        for (role, host) in answers(link, run, &waiting, &unclaimed, recorder, start)? {
             hosts.push((role, host));
             waiting.retain(|r| *r != role);
         }
@@ -189,12 +194,14 @@ fn instantiate(
     Ok((hosts, holders.into_iter().flatten().collect()))
 }
 
-/// The Ready answers of the `waiting` roles that arrived within one retry interval, each
+/// The Ready answers of the `waiting` roles that arrived within one retry interval (cut short
+/// when an `unclaimed` role is claimed: its Instantiate goes out again at once), each
 /// recorded and checked: another protocol version or a refusal ends the run, naming the role.
 fn answers(
     link: &mut Link,
     run: &str,
     waiting: &[Role],
+    unclaimed: &[Role],
     recorder: &mut Option<&mut Recorder>,
     start: u64,
 ) -> Result<Hosts, RuntimeError> {
@@ -202,7 +209,7 @@ fn answers(
     // A participant that refuses answers Ready with the reason and exits: its liveliness may
     // vanish before the answer is read. Read the answers first; they say why.
     let mut lost = None;
-    match link.wait_any(&ready_keys, RETRY) {
+    match link.wait_any_or_claim(&ready_keys, unclaimed, RETRY) {
         Ok(_) => {}
         Err(e @ (RuntimeError::Lost { .. } | RuntimeError::Failure { .. })) => {
             link.drain_for(FAILURE_GRACE);
@@ -340,7 +347,7 @@ fn step_sample(
         k,
         failed,
         salvaging,
-        { |m: &pb::PlantOutput| m.step },
+        |m: &pb::PlantOutput| m.step,
     )?;
     let (o, o_bytes) = fetch(
         link,
@@ -349,7 +356,7 @@ fn step_sample(
         k,
         failed,
         salvaging,
-        { |m: &pb::ObserverOutput| m.step },
+        |m: &pb::ObserverOutput| m.step,
     )?;
     let (c, c_bytes) = fetch(
         link,
@@ -358,7 +365,7 @@ fn step_sample(
         k,
         failed,
         salvaging,
-        { |m: &pb::ControllerOutput| m.step },
+        |m: &pb::ControllerOutput| m.step,
     )?;
     record(recorder, topic::PLANT_OUT, k, &p_bytes)?;
     record(recorder, topic::OBSERVER_OUT, k, &o_bytes)?;
