@@ -384,7 +384,7 @@ fn role_keys(role: &str) -> (Vec<String>, Vec<String>) {
         )
     } else {
         (
-            ["out", "copies", "ready", "failure"]
+            ["out", "step", "copies", "ready", "failure"]
                 .iter()
                 .map(|k| format!("pac/*/{role}/{k}"))
                 .collect(),

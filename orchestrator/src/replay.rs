@@ -10,6 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use protocol::schedule;
 use protocol::wire::{self, keys, pb, Instantiation, Role};
 use runtime::{Link, RuntimeError, ZenohArgs};
 
@@ -259,8 +260,9 @@ pub fn replace(
     };
     let mut link = Link::open(&args, Role::Orchestrator).map_err(runtime_error)?;
     let live = replacement.role;
+    // The live participant's outputs arrive in its step bundles, split onto its `out` key.
     let live_output = keys::output(&run, live);
-    link.subscribe(&live_output).map_err(runtime_error)?;
+    link.subscribe_relay(live).map_err(runtime_error)?;
     link.subscribe(&keys::ready(&run, live))
         .map_err(runtime_error)?;
     link.watch_liveliness(&keys::alive_any(&run))
@@ -367,17 +369,44 @@ fn drive_replacement(
     let mut comparison = Comparison::new();
     let steps = recording.complete_steps();
     let live_topic = topic_of(live);
+    // The live one receives its predecessor's bundles (the schedule's forwards included),
+    // made here of the recorded outputs.
+    let feeder = schedule::predecessor(live).unwrap_or(Role::Controller);
+    let forwards = schedule::forwards(feeder);
+    let recorded = |role: Role, step: u64| {
+        recording
+            .steps
+            .get(topic_of(role))
+            .and_then(|v| v.get(usize::try_from(step).ok()?))
+    };
     for k in 0..steps {
         // The causal order of a step: plant, observer, controller. The live one's output is
-        // awaited; the others' recorded outputs are published in their place.
+        // awaited; its predecessor's bundle is published in its place.
         for role in Role::PARTICIPANTS {
-            let topic = topic_of(role);
-            let recorded = recording.steps.get(topic).and_then(|v| v.get(k));
+            let step = k as u64;
             if role == live {
                 let bytes = link.next(live_output, "the live participant's output")?;
-                comparison.check(live_topic, k as u64, recorded.map(Vec::as_slice), &bytes);
-            } else if let Some(bytes) = recorded {
-                link.put(&keys::output(&run, role), bytes.clone())?;
+                comparison.check(
+                    live_topic,
+                    step,
+                    recorded(live, step).map(Vec::as_slice),
+                    &bytes,
+                );
+                // What it forwarded of others is not compared here.
+                for other in Role::PARTICIPANTS.iter().filter(|r| **r != live) {
+                    link.discard_pending(&keys::output(&run, *other));
+                }
+            } else if role == feeder {
+                let Some(own) = recorded(role, step) else {
+                    continue;
+                };
+                let mut items = vec![(role, own.clone())];
+                for f in forwards.iter().filter(|f| schedule::exists_at(f, step, 0)) {
+                    if let Some(m) = recorded(f.from, step - f.lag) {
+                        items.push((f.from, m.clone()));
+                    }
+                }
+                link.put(&keys::step(&run, role), runtime::relay::bundle(items))?;
             }
         }
     }

@@ -100,15 +100,54 @@ pub fn inputs_of(role: Role) -> Vec<Role> {
     out
 }
 
-/// The participant that audits `role`'s `out` key for the run (its first consumer): it counts
-/// what it drops there and reports it with its copies, since the orchestrator takes its own
-/// copies in batches and never sees the per-step traffic.
-pub fn auditor_of(role: Role) -> Option<Role> {
-    stage(role)?
-        .consumers
+/// The role `role` sends its step messages to: the next one in [`ORDER`], around the loop
+/// (plant → observer → controller → plant). Each step is then three deliveries, as a ring.
+pub fn successor(role: Role) -> Option<Role> {
+    let i = ORDER.iter().position(|r| *r == role)?;
+    Some(ORDER[(i + 1) % ORDER.len()])
+}
+
+/// The role whose step messages `role` receives (see [`successor`]).
+pub fn predecessor(role: Role) -> Option<Role> {
+    let i = ORDER.iter().position(|r| *r == role)?;
+    Some(ORDER[(i + ORDER.len() - 1) % ORDER.len()])
+}
+
+/// What `role` forwards to its successor with its own output of point k: the successor's
+/// needs of other roles, each as the output of step k − lag. The plant forwards u_k−1 to the
+/// observer, the observer y_k to the controller. A forwarder has each of them when it
+/// publishes (the schedule's test checks it): it needed it itself, or it was forwarded to it.
+pub fn forwards(role: Role) -> Vec<Need> {
+    let Some(next) = successor(role).and_then(stage) else {
+        return Vec::new();
+    };
+    let mut out: Vec<Need> = Vec::new();
+    for need in next.before_outputs.iter().chain(next.before_step) {
+        if need.from != role && !out.contains(need) {
+            out.push(*need);
+        }
+    }
+    out
+}
+
+/// Whether `role` holds `from`'s output of step k − `lag` when it publishes at point k: it
+/// received that output before publishing at k (a before-output need of the same lag), before
+/// stepping at an earlier point (a before-step need of a smaller lag), or as a forward.
+pub fn holds_when_publishing(role: Role, from: Role, lag: u64) -> bool {
+    let Some(s) = stage(role) else { return false };
+    s.before_outputs
         .iter()
-        .copied()
-        .find(|r| *r != Role::Orchestrator)
+        .any(|n| n.from == from && n.lag == lag)
+        || s.before_step.iter().any(|n| n.from == from && n.lag < lag)
+        || predecessor(role)
+            .is_some_and(|p| p == from && lag == 0 || forwards(p).contains(&Need { from, lag }))
+}
+
+/// The participant that audits `role`'s `out` key for the run (its successor, which receives
+/// its step bundles): it counts the foreign traffic it drops there and reports it with its
+/// copies, since no step message travels on `out` in a run.
+pub fn auditor_of(role: Role) -> Option<Role> {
+    successor(role)
 }
 
 /// Whether need `n` exists at point k of a run that starts at `start`: an output of a step
@@ -166,6 +205,45 @@ pub fn controller_input(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Around the loop, every role gets each of its needs: from its predecessor's own output
+    /// or forwarded by it, and every forwarder holds what it forwards when it publishes.
+    #[test]
+    fn the_ring_carries_every_need_and_forwarders_hold_what_they_forward() {
+        for s in &STEP {
+            let p = predecessor(s.role).unwrap();
+            for need in s.before_outputs.iter().chain(s.before_step) {
+                assert!(
+                    need.from == p || forwards(p).contains(need),
+                    "{}: {need:?} not carried",
+                    s.role.name()
+                );
+            }
+            for f in forwards(s.role) {
+                assert!(
+                    holds_when_publishing(s.role, f.from, f.lag),
+                    "{} forwards {f:?} it does not hold",
+                    s.role.name()
+                );
+            }
+        }
+        assert_eq!(
+            forwards(Role::Plant),
+            vec![Need {
+                from: Role::Controller,
+                lag: 1
+            }]
+        );
+        assert_eq!(
+            forwards(Role::Observer),
+            vec![Need {
+                from: Role::Plant,
+                lag: 0
+            }]
+        );
+        assert!(forwards(Role::Controller).is_empty());
+        assert!(!holds_when_publishing(Role::Controller, Role::Plant, 1));
+    }
 
     /// Each consumer named by a stage needs that stage's outputs, and each need's source names
     /// the needing role among its consumers: the two halves of the table agree.

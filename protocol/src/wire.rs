@@ -18,8 +18,9 @@ pub use pb::Role;
 
 /// Version of the wire protocol; a peer of another version is refused by name.
 /// Version 2 added the [`pb::Envelope`] attachment and per-session liveliness tokens; version 3
-/// the orchestrator's batched copies ([`pb::OutputCopies`]) instead of its per-step copy of
-/// every `out` message, and `COMMAND_SALVAGE`.
+/// the step messages around the loop as [`pb::StepBundle`]s (three deliveries per step), the
+/// orchestrator's batched copies ([`pb::OutputCopies`]) instead of its per-step copy of every
+/// output, and `COMMAND_SALVAGE`.
 pub const PROTOCOL_VERSION: u32 = 3;
 
 /// The encoded `google.protobuf.FileDescriptorSet` of `pac/v1/pac.proto`.
@@ -279,6 +280,12 @@ pub mod keys {
     /// Per-step outputs of a participant.
     pub fn output(run: &str, role: Role) -> String {
         format!("pac/{run}/{}/out", role.name())
+    }
+
+    /// A participant's step bundles to its successor around the loop
+    /// ([`super::pb::StepBundle`]).
+    pub fn step(run: &str, role: Role) -> String {
+        format!("pac/{run}/{}/step", role.name())
     }
 
     /// A participant's batches of the orchestrator's copies of step outputs

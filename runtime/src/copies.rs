@@ -23,6 +23,7 @@ use protocol::wire::{self, keys, pb, Rejection, Role};
 use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
+use crate::relay::StepOf;
 use crate::tags::MessageKeys;
 use crate::{zerr, Incoming, Link, RejectCounts, RuntimeError};
 
@@ -102,6 +103,7 @@ impl Shared {
             .map(|message| pb::StepCopy {
                 role: self.role as i32,
                 message,
+                envelope: Vec::new(),
             })
             .collect();
         p.opened = None;
@@ -110,6 +112,7 @@ impl Shared {
                 copies.extend(kept.iter().map(|m| pb::StepCopy {
                     role: *role as i32,
                     message: m.clone(),
+                    envelope: Vec::new(),
                 }));
             }
         }
@@ -238,13 +241,6 @@ fn flush_when_due(shared: &Shared) {
     }
 }
 
-/// The step of a step message: field 1 of PlantOutput, ObserverOutput and ControllerOutput.
-#[derive(Clone, PartialEq, prost::Message)]
-struct StepOf {
-    #[prost(uint64, tag = "1")]
-    step: u64,
-}
-
 /// The orchestrator's order of one role's copies: each step once, in order from the run's
 /// first, however batches and salvages interleave.
 struct Reorder {
@@ -303,24 +299,6 @@ impl Link {
             role: self.role,
             audited: self.audited.clone(),
         }));
-    }
-
-    /// Publishes this participant's output of a step on `key` (to its consumers) and adds it
-    /// to the orchestrator's copies; `last` (the run's last step) sends the batch.
-    pub fn put_step(
-        &mut self,
-        key: &str,
-        payload: Vec<u8>,
-        last: bool,
-    ) -> Result<(), RuntimeError> {
-        if self.copies.is_none() {
-            return self.put(key, payload);
-        }
-        self.put(key, payload.clone())?;
-        match self.copies.as_ref() {
-            Some(copies) => copies.push(payload, last),
-            None => Ok(()),
-        }
     }
 
     /// Sends the unsent copies now.

@@ -152,9 +152,9 @@ impl Link {
         accept_counted(bytes, expected, step_of, &self.rejected)
     }
 
-    /// Waits for the step-`expected` message on `key` (see [`Link::accept_step`]). What is
-    /// dropped on a key this participant audits is counted with the audit; what it takes is
-    /// retained for a salvage when it keeps copies.
+    /// Waits for the step-`expected` message on `key` (see [`Link::accept_step`]). A step
+    /// message dropped is counted with the audit this participant reports; one taken is held
+    /// for forwarding ([`crate::relay`]) and retained for a salvage when it keeps copies.
     pub fn next_step<M: prost::Message + Default>(
         &mut self,
         key: &str,
@@ -162,17 +162,30 @@ impl Link {
         expected: u64,
         step_of: impl Fn(&M) -> u64,
     ) -> Result<M, RuntimeError> {
-        let counts = match self.audited_keys.contains(key) {
+        let counts = match key.ends_with("/out") {
             true => self.audited.clone(),
             false => self.rejected.clone(),
         };
         loop {
             let bytes = self.next(key, what)?;
+            let envelope = self
+                .envelopes
+                .get_mut(key)
+                .and_then(std::collections::VecDeque::pop_front)
+                .unwrap_or_default();
             if let Some(m) = accept_counted(&bytes, expected, &step_of, &counts) {
-                if let (Some(copies), Some(from)) = (&self.copies, wire::keys::role_in(key)) {
-                    if key.ends_with("/out") {
+                if let (true, Some(from)) = (key.ends_with("/out"), wire::keys::role_in(key)) {
+                    if let Some(copies) = &self.copies {
                         copies.retain(from, &bytes);
                     }
+                    self.held.insert(
+                        from,
+                        crate::relay::Held {
+                            step: expected,
+                            message: bytes,
+                            envelope,
+                        },
+                    );
                 }
                 return Ok(m);
             }

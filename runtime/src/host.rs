@@ -185,15 +185,20 @@ pub fn step_to_end(
         reason: "the schedule has no stage for this role".into(),
     })?;
     let run = link.run_id().to_string();
-    let inputs = schedule::inputs_of(role);
-    for from in &inputs {
-        let key = keys::output(&run, *from);
-        match schedule::auditor_of(*from) == Some(role) {
-            true => link.subscribe_audited(&key)?,
-            false => link.subscribe(&key)?,
+    // Step messages arrive around the loop, in the predecessor's bundles; the `out` key this
+    // role audits carries none in a run.
+    let predecessor = schedule::predecessor(role).ok_or(RuntimeError::Refused {
+        role: role.name(),
+        reason: "the schedule has no predecessor for this role".into(),
+    })?;
+    link.subscribe_relay(predecessor)?;
+    for audited in Role::PARTICIPANTS {
+        if schedule::auditor_of(audited) == Some(role) {
+            link.audit_out(&keys::output(&run, audited))?;
         }
     }
-    link.keep_copies(&inputs);
+    link.keep_copies(&schedule::inputs_of(role));
+    let forwards = schedule::forwards(role);
     link.ready(stage.consumers)?;
     link.wait_start()?;
     if schedule::ORDER.first() == Some(&role) {
@@ -204,7 +209,6 @@ pub fn step_to_end(
         waits(&run, stage.before_outputs),
         waits(&run, stage.before_step),
     );
-    let output = keys::output(&run, role);
     let (n, h, start) = (
         inst.scenario.steps(),
         inst.scenario.simulation.step,
@@ -227,7 +231,12 @@ pub fn step_to_end(
         let message = unit
             .output(k, t, &received)
             .map_err(|f| fail(&mut link, k, f))?;
-        link.put_step(&output, message, k == n)?;
+        let forwarded: Vec<(Role, u64)> = forwards
+            .iter()
+            .filter(|f| schedule::exists_at(f, k, start))
+            .map(|f| (f.from, k - f.lag))
+            .collect();
+        link.put_bundle(message, &forwarded, k == n)?;
         if k == n {
             break;
         }

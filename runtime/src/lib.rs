@@ -20,6 +20,7 @@ mod error;
 mod handshake;
 pub mod host;
 pub mod process;
+pub mod relay;
 pub mod ring;
 pub mod service;
 pub mod tags;
@@ -67,6 +68,9 @@ enum Incoming {
     /// Data delivered in bulk: the orchestrator's copies split back into step messages
     /// ([`Link::subscribe_copies`]).
     Batch(Vec<(String, Vec<u8>)>),
+    /// The items of a step bundle ([`relay`]): key, message, producer's envelope (secured
+    /// runs; empty otherwise).
+    Relayed(Vec<(String, Vec<u8>, Vec<u8>)>),
 }
 
 /// Opens a Zenoh router (see [`router_config`]); it routes for its clients while the returned
@@ -109,10 +113,13 @@ pub struct Link {
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     /// A participant's copies of its outputs for the orchestrator ([`copies`]).
     copies: Option<copies::Copies>,
-    /// Rejections on the `out` keys this participant audits for the run (reported in its
-    /// copies), and those keys.
+    /// Rejections of the step traffic this participant receives or audits (reported in its
+    /// copies: the orchestrator does not see that traffic).
     audited: RejectCounts,
-    audited_keys: HashSet<String>,
+    /// The producers' envelopes of relayed messages still in `pending` (secured runs), and
+    /// the last step message taken of each producer (what a forwarder forwards).
+    envelopes: HashMap<String, VecDeque<Vec<u8>>>,
+    held: HashMap<Role, relay::Held>,
     liveliness_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     tokens: Vec<zenoh::liveliness::LivelinessToken>,
 }
@@ -164,7 +171,8 @@ impl Link {
             subscribers: Vec::new(),
             copies: None,
             audited: Arc::new(Default::default()),
-            audited_keys: HashSet::new(),
+            envelopes: HashMap::new(),
+            held: HashMap::new(),
             liveliness_subscribers: Vec::new(),
             tokens: Vec::new(),
         };
@@ -199,15 +207,6 @@ impl Link {
     /// Subscribes to a key expression; its samples land in the link's inbox.
     pub fn subscribe(&mut self, key: &str) -> Result<(), RuntimeError> {
         let filter = self.filter(self.rejected.clone());
-        self.subscribe_filtered(key, filter)
-    }
-
-    /// Subscribes to another participant's `out` key that this one audits for the run: what
-    /// it drops there is counted apart and reported to the orchestrator with its copies (the
-    /// orchestrator does not receive the per-step traffic).
-    pub fn subscribe_audited(&mut self, key: &str) -> Result<(), RuntimeError> {
-        self.audited_keys.insert(key.to_string());
-        let filter = self.filter(self.audited.clone());
         self.subscribe_filtered(key, filter)
     }
 
@@ -263,7 +262,19 @@ impl Link {
                     self.pending.entry(key).or_default().push_back(payload);
                 }
             }
+            Incoming::Relayed(items) => {
+                for (key, payload, _) in items {
+                    self.pending.entry(key).or_default().push_back(payload);
+                }
+            }
             Incoming::Liveliness { .. } => {}
+        }
+    }
+
+    /// Drops what is buffered on `key` (messages a reader does not use).
+    pub fn discard_pending(&mut self, key: &str) {
+        if let Some(q) = self.pending.get_mut(key) {
+            q.clear();
         }
     }
 
@@ -414,6 +425,17 @@ impl Link {
                         payload,
                         elsewhere: None,
                     })?;
+                }
+            }
+            Incoming::Relayed(items) => {
+                for (key, payload, envelope) in items {
+                    if !envelope.is_empty() {
+                        self.envelopes
+                            .entry(key.clone())
+                            .or_default()
+                            .push_back(envelope);
+                    }
+                    self.pending.entry(key).or_default().push_back(payload);
                 }
             }
             Incoming::Data {

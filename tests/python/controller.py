@@ -26,7 +26,7 @@ def message_classes(descriptor_path):
     for f in fds.file:
         pool.Add(f)
     names = ["Envelope", "Instantiate", "Ready", "Control", "PlantOutput", "ObserverOutput", "ControllerOutput", "Failure",
-             "OutputCopies", "StepCopy"]
+             "OutputCopies", "StepCopy", "StepBundle"]
     return {n: message_factory.GetMessageClass(pool.FindMessageTypeByName("pac.v1." + n)) for n in names}
 
 
@@ -65,7 +65,7 @@ def main():
 
     key = lambda *parts: "/".join(["pac", run, *parts])
     subs = [session.declare_subscriber(k, on_data) for k in [
-        key("controller", "instantiate"), key("control"), key("observer", "out"), key("plant", "out")]]
+        key("controller", "instantiate"), key("control"), key("observer", "step")]]
     subs.append(session.liveliness().declare_subscriber(key("subscribed", "*"), on_token, history=True))
 
     def absorb(block, deadline):
@@ -78,6 +78,12 @@ def main():
             return False
         if kind == "token":
             (live.add if value else live.discard)(k)
+        elif k == key("observer", "step"):
+            # The observer's bundle: its zhat_k and the plant's y_k it forwards, each filed
+            # under its producer's out key.
+            names = {1: "plant", 2: "observer", 3: "controller"}
+            for item in pb["StepBundle"].FromString(value).items:
+                pending.setdefault(key(names[item.role], "out"), []).append(item.message)
         else:
             if k == key("control"):
                 c = pb["Control"].FromString(value)
@@ -129,7 +135,7 @@ def main():
                 break
 
     # The control law of controller/src/lib.rs: trapezoidal integrator, u = 0 - K·[zhat; w].
-    # Each u_k goes to the plant and the observer on controller/out; the orchestrator's copy goes
+    # Each u_k goes to the plant in a bundle on controller/step; the orchestrator's copy goes
     # in a batch on controller/copies (this participant steps fast enough that it needs no timer
     # for a batch's age).
     w, last_y = 0.0, 0.0
@@ -147,7 +153,9 @@ def main():
             dot += g * x
         u = 0.0 - dot
         out = pb["ControllerOutput"](step=k, t=k * h, actuation=u, integral=w)
-        put(key("controller", "out"), out.SerializeToString())
+        # u_k goes around the loop to the plant (which forwards it to the observer).
+        bundle = pb["StepBundle"](items=[pb["StepCopy"](role=3, message=out.SerializeToString())])
+        put(key("controller", "step"), bundle.SerializeToString())
         copies.append(pb["StepCopy"](role=3, message=out.SerializeToString()))
         if len(copies) == COPY_BATCH or k == n:
             put(key("controller", "copies"), pb["OutputCopies"](copies=copies).SerializeToString())
