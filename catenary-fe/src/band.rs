@@ -36,6 +36,17 @@ impl SymBand {
         j * (self.bw + 1) + (i - j)
     }
 
+    /// The widest coupling actually present: the largest i − j with a nonzero (i, j). The
+    /// catenary's matrices are stored with bw = 7 but couple DOFs at most 5 apart, and a
+    /// Cholesky factor has no fill outside that, so solvers can skip the two empty diagonals.
+    pub fn occupied_bw(&self) -> usize {
+        let w = self.bw + 1;
+        (0..w)
+            .rev()
+            .find(|&k| (0..self.n).any(|j| self.data[j * w + k] != 0.0))
+            .unwrap_or(0)
+    }
+
     /// Entry (i, j); zero outside the band.
     pub fn get(&self, i: usize, j: usize) -> f64 {
         if i.abs_diff(j) > self.bw || i >= self.n || j >= self.n {
@@ -102,5 +113,104 @@ impl SymBand {
             }
             y[j] += acc;
         }
+    }
+}
+
+/// Two symmetric band matrices of the same order applied together, y = A·p + B·q, row by row
+/// over their joint nonzeros (compressed rows, both values of an entry side by side).
+///
+/// Why: the HHT right-hand side needs M·p + K·q every substep. The column-wise
+/// [`SymBand::matvec`] updates each y[i] from 8 columns (a chain of read–modify–writes) and
+/// multiplies the band's zeros: the two wires are coupled only by the droppers, which are in
+/// neither M nor K, so 6 of a row's 15 band entries are nonzero. Gathering a row into one sum
+/// is a chain-free loop over just those. Fixed order of summation: deterministic.
+#[derive(Debug, Clone)]
+pub struct BandPair {
+    row_start: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<[f64; 2]>,
+}
+
+impl BandPair {
+    /// Pattern and values of A and B (same order).
+    pub fn new(a: &SymBand, b: &SymBand) -> Self {
+        assert_eq!(a.n, b.n, "BandPair of matrices of different order");
+        let bw = a.bw.max(b.bw);
+        let mut row_start = Vec::with_capacity(a.n + 1);
+        let (mut col, mut val) = (Vec::new(), Vec::new());
+        row_start.push(0);
+        for i in 0..a.n {
+            for j in i.saturating_sub(bw)..(i + bw + 1).min(a.n) {
+                let e = [a.get(i, j), b.get(i, j)];
+                if e != [0.0, 0.0] {
+                    // Orders are DOF counts, far below u32::MAX.
+                    col.push(j as u32);
+                    val.push(e);
+                }
+            }
+            row_start.push(col.len());
+        }
+        Self {
+            row_start,
+            col,
+            val,
+        }
+    }
+
+    /// y = A·p + B·q.
+    pub fn apply(&self, p: &[f64], q: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let r = self.row_start[i]..self.row_start[i + 1];
+            let mut s = 0.0;
+            for (&j, e) in self.col[r.clone()].iter().zip(&self.val[r]) {
+                let j = j as usize;
+                s += e[0] * p[j] + e[1] * q[j];
+            }
+            *yi = s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(n: usize, bw: usize, seed: f64) -> SymBand {
+        let mut a = SymBand::zeros(n, bw);
+        for j in 0..n {
+            for i in j..(j + bw + 1).min(n) {
+                // Leave some entries zero, as the wires' blocks do.
+                if (i + 2 * j) % 3 != 1 {
+                    a.add(i, j, ((i * 7 + j) as f64 * seed).sin());
+                }
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn a_pair_product_is_the_sum_of_the_two_products() {
+        let (n, bw) = (37, 5);
+        let (a, b) = (sample(n, bw, 0.3), sample(n, 3, 0.71));
+        let p: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).cos()).collect();
+        let q: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
+        let mut y = vec![f64::NAN; n];
+        BandPair::new(&a, &b).apply(&p, &q, &mut y);
+        for (i, yi) in y.iter().enumerate() {
+            // Dense reference straight from the entries.
+            let r: f64 = (0..n)
+                .map(|j| a.get(i, j) * p[j] + b.get(i, j) * q[j])
+                .sum();
+            assert!((yi - r).abs() < 1e-13, "row {i}: {yi} vs {r}");
+        }
+    }
+
+    #[test]
+    fn the_occupied_bandwidth_ignores_empty_diagonals() {
+        let mut a = SymBand::zeros(10, 7);
+        assert_eq!(a.occupied_bw(), 0);
+        a.add(8, 3, 1.0);
+        a.add(2, 2, 1.0);
+        assert_eq!(a.occupied_bw(), 5);
     }
 }

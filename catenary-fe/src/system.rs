@@ -10,7 +10,7 @@
 
 use nalgebra::DVector;
 
-use crate::band::SymBand;
+use crate::band::{BandPair, SymBand};
 use crate::error::FeError;
 use crate::hht::Hht;
 use crate::model::{CatenaryModel, NDOF_NODE, WC, WM};
@@ -20,6 +20,11 @@ use crate::solver::SpdSolver;
 
 /// Most dropper-state iterations within one substep before giving up.
 const MAX_STATE_ITERATIONS: usize = 50;
+
+/// Where the unit-load response z is cut ([`SpdSolver::solve_local`]): relative to its peak.
+/// The contact force is O(100 N) and z's peak O(1e-7 m/N), so the dropped tail moves the
+/// wire by < 1e-35 m, far below the rounding of any displacement in the run.
+const Z_REL_TOL: f64 = 1e-30;
 
 /// Catenary + lumped pantograph + contact, starting from their static equilibrium.
 #[derive(Debug)]
@@ -33,8 +38,12 @@ pub struct FeSystem {
     base_eff: SymBand,
     keff: SymBand,
     solver: SpdSolver,
+    /// M and K_base side by side for the right-hand side's M·pm + K·pk.
+    mk: BandPair,
+    fixed_dofs: Vec<usize>,
     factored_taut: Vec<bool>,
     taut: Vec<bool>,
+    new_taut: Vec<bool>,
     u: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
@@ -50,7 +59,8 @@ pub struct FeSystem {
     rhs0: Vec<f64>,
     ustar: Vec<f64>,
     z: Vec<f64>,
-    tmp: Vec<f64>,
+    /// z is zero outside this range.
+    z_range: (usize, usize),
 }
 
 impl FeSystem {
@@ -102,7 +112,12 @@ impl FeSystem {
         let solver = SpdSolver::factor(&keff, "catenary effective matrix")?;
         let n = model.ndof;
         let np = pantograph.masses.len();
+        let mk = BandPair::new(&model.mass, &model.k_base);
+        let fixed_dofs = (0..n).filter(|&i| model.fixed[i]).collect();
         let mut sys = Self {
+            mk,
+            fixed_dofs,
+            new_taut: taut.clone(),
             pan,
             hht,
             h,
@@ -128,7 +143,7 @@ impl FeSystem {
             rhs0: vec![0.0; n],
             ustar: vec![0.0; n],
             z: vec![0.0; n],
-            tmp: vec![0.0; n],
+            z_range: (0, 0),
             model,
         };
         sys.static_contact(start_position_m)?;
@@ -189,8 +204,17 @@ impl FeSystem {
             let op = self.hht.one_plus_alpha();
             self.model
                 .add_dropper_stiffness(&mut self.keff, &self.taut, op);
+            // Only the droppers that changed alter the matrix, in their own DOFs (WC < WM): L's columns
+            // before the first of them stay (bit for bit those of a fresh factorisation).
+            let first = self
+                .model
+                .droppers
+                .iter()
+                .zip(self.taut.iter().zip(&self.factored_taut))
+                .find(|(_, (a, b))| a != b)
+                .map_or(0, |(d, _)| d.node * NDOF_NODE + WC);
             self.solver
-                .refactor(&self.keff, "catenary effective matrix")?;
+                .refactor_from(&self.keff, first, "catenary effective matrix")?;
             self.factored_taut = self.taut.clone();
             self.refactorizations += 1;
         }
@@ -248,11 +272,7 @@ impl FeSystem {
             &mut self.pm,
             &mut self.pk,
         );
-        self.model.mass.matvec(&self.pm, &mut self.rhs0);
-        self.model.k_base.matvec(&self.pk, &mut self.tmp);
-        for i in 0..self.rhs0.len() {
-            self.rhs0[i] += self.tmp[i];
-        }
+        self.mk.apply(&self.pm, &self.pk, &mut self.rhs0);
         let kd = self.model.params.dropper.stiffness;
         for d in &self.model.droppers {
             let (c, m) = (d.node * NDOF_NODE + WC, d.node * NDOF_NODE + WM);
@@ -285,16 +305,15 @@ impl FeSystem {
         for _ in 0..MAX_STATE_ITERATIONS {
             self.ustar.copy_from_slice(&self.rhs0);
             slack_force(&self.model, &self.taut, -op, &mut self.ustar);
-            for (d, f) in self.model.fixed.iter().zip(self.ustar.iter_mut()) {
-                if *d {
-                    *f = 0.0;
-                }
+            for &d in &self.fixed_dofs {
+                self.ustar[d] = 0.0;
             }
-            self.z.iter_mut().for_each(|v| *v = 0.0);
-            for i in 0..4 {
-                self.z[dofs[i]] += nsh[i];
-            }
-            self.solver.solve_pair(&mut self.ustar, &mut self.z);
+            self.solver.solve(&mut self.ustar);
+            // z, the response to a unit load at the contact point, is local: computed (and
+            // cleared) only where it is not negligible.
+            let (lo, hi) = self.z_range;
+            self.z[lo..hi].iter_mut().for_each(|v| *v = 0.0);
+            self.z_range = self.solver.solve_local(&dofs, &nsh, &mut self.z, Z_REL_TOL);
             let g: f64 = (0..4).map(|i| nsh[i] * self.z[dofs[i]]).sum();
             let wstar = w0 + (0..4).map(|i| nsh[i] * self.ustar[dofs[i]]).sum::<f64>();
             let p0 = ystar[0] - wstar;
@@ -303,12 +322,13 @@ impl FeSystem {
             } else {
                 0.0
             };
-            for i in 0..self.ustar.len() {
-                self.ustar[i] += op * lam * self.z[i];
+            let (lo, hi) = self.z_range;
+            for (u, z) in self.ustar[lo..hi].iter_mut().zip(&self.z[lo..hi]) {
+                *u += op * lam * z;
             }
-            let new = dropper_states(&self.model, &self.ustar);
-            if new != self.taut {
-                self.taut = new;
+            dropper_states_into(&self.model, &self.ustar, &mut self.new_taut);
+            if self.new_taut != self.taut {
+                std::mem::swap(&mut self.taut, &mut self.new_taut);
                 self.sync_factorization()?;
                 continue;
             }
@@ -478,12 +498,16 @@ fn slack_force(m: &CatenaryModel, taut: &[bool], scale: f64, f: &mut [f64]) {
 
 /// Dropper states implied by incremental displacements u (taut iff total tension > 0).
 fn dropper_states(m: &CatenaryModel, u: &[f64]) -> Vec<bool> {
+    let mut t = vec![false; m.droppers.len()];
+    dropper_states_into(m, u, &mut t);
+    t
+}
+
+/// [`dropper_states`] into a buffer (the substep's, to not allocate per iteration).
+fn dropper_states_into(m: &CatenaryModel, u: &[f64], taut: &mut [bool]) {
     let kd = m.params.dropper.stiffness;
-    m.droppers
-        .iter()
-        .map(|d| {
-            let de = u[d.node * NDOF_NODE + WM] - u[d.node * NDOF_NODE + WC];
-            d.static_tension + kd * de > 0.0
-        })
-        .collect()
+    for (d, t) in m.droppers.iter().zip(taut.iter_mut()) {
+        let de = u[d.node * NDOF_NODE + WM] - u[d.node * NDOF_NODE + WC];
+        *t = d.static_tension + kd * de > 0.0;
+    }
 }
