@@ -116,58 +116,101 @@ impl SymBand {
     }
 }
 
-/// Two symmetric band matrices of the same order applied together, y = A·p + B·q, row by row
-/// over their joint nonzeros (compressed rows, both values of an entry side by side).
+/// Two symmetric band matrices of the same order applied together, y = A·p + B·q, by
+/// diagonals: each occupied diagonal is a contiguous array, and a pass over it is a streaming
+/// loop that the compiler vectorises (elementwise: every row's sum keeps one fixed order, so
+/// the result does not depend on the vector width).
 ///
 /// Why: the HHT right-hand side needs M·p + K·q every substep. The column-wise
 /// [`SymBand::matvec`] updates each y[i] from 8 columns (a chain of read–modify–writes) and
-/// multiplies the band's zeros: the two wires are coupled only by the droppers, which are in
-/// neither M nor K, so 6 of a row's 15 band entries are nonzero. Gathering a row into one sum
-/// is a chain-free loop over just those. Fixed order of summation: deterministic.
+/// multiplies all the band's zeros: the two wires are coupled only by the droppers, which are
+/// in neither M nor K, so sub-diagonals 2, 6 and 7 are empty and skipped here. Rows go in
+/// blocks that keep y, p and q in the L1 cache across the passes.
 #[derive(Debug, Clone)]
 pub struct BandPair {
-    row_start: Vec<usize>,
-    col: Vec<u32>,
-    val: Vec<[f64; 2]>,
+    n: usize,
+    /// Occupied diagonals d (0 first): A[j + d][j] at `a[k][j]`, j < n − d; B likewise.
+    offsets: Vec<usize>,
+    a: Vec<Vec<f64>>,
+    b: Vec<Vec<f64>>,
 }
 
+/// Rows per block of [`BandPair::apply`]: 5 arrays of 512 doubles, 20 KiB.
+const BLOCK: usize = 512;
+
 impl BandPair {
-    /// Pattern and values of A and B (same order).
+    /// The occupied diagonals of A and B (same order).
     pub fn new(a: &SymBand, b: &SymBand) -> Self {
         assert_eq!(a.n, b.n, "BandPair of matrices of different order");
-        let bw = a.bw.max(b.bw);
-        let mut row_start = Vec::with_capacity(a.n + 1);
-        let (mut col, mut val) = (Vec::new(), Vec::new());
-        row_start.push(0);
-        for i in 0..a.n {
-            for j in i.saturating_sub(bw)..(i + bw + 1).min(a.n) {
-                let e = [a.get(i, j), b.get(i, j)];
-                if e != [0.0, 0.0] {
-                    // Orders are DOF counts, far below u32::MAX.
-                    col.push(j as u32);
-                    val.push(e);
-                }
+        let n = a.n;
+        let bw = a.bw.max(b.bw).min(n.saturating_sub(1));
+        let diag =
+            |m: &SymBand, d: usize| -> Vec<f64> { (0..n - d).map(|j| m.get(j + d, j)).collect() };
+        let mut pair = Self {
+            n,
+            offsets: Vec::new(),
+            a: Vec::new(),
+            b: Vec::new(),
+        };
+        for d in 0..=bw {
+            let (da, db) = (diag(a, d), diag(b, d));
+            if d == 0 || da.iter().chain(&db).any(|&v| v != 0.0) {
+                pair.offsets.push(d);
+                pair.a.push(da);
+                pair.b.push(db);
             }
-            row_start.push(col.len());
         }
-        Self {
-            row_start,
-            col,
-            val,
-        }
+        pair
     }
 
-    /// y = A·p + B·q.
+    /// y = A·p + B·q. Row i sums the diagonal term, then for each occupied d the terms at
+    /// columns i − d and i + d.
     pub fn apply(&self, p: &[f64], q: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate() {
-            let r = self.row_start[i]..self.row_start[i + 1];
-            let mut s = 0.0;
-            for (&j, e) in self.col[r.clone()].iter().zip(&self.val[r]) {
-                let j = j as usize;
-                s += e[0] * p[j] + e[1] * q[j];
+        let n = self.n;
+        for lo in (0..n).step_by(BLOCK) {
+            let hi = (lo + BLOCK).min(n);
+            for (k, &d) in self.offsets.iter().enumerate() {
+                let (a, b) = (&self.a[k], &self.b[k]);
+                if d == 0 {
+                    let r = lo..hi;
+                    for (((yi, a), p), (b, q)) in y[r.clone()]
+                        .iter_mut()
+                        .zip(&a[r.clone()])
+                        .zip(&p[r.clone()])
+                        .zip(b[r.clone()].iter().zip(&q[r]))
+                    {
+                        *yi = a * p + b * q;
+                    }
+                    continue;
+                }
+                // Below the diagonal: row i, column i − d, value at index i − d.
+                let s = lo.max(d).min(hi);
+                let r = s - d..hi - d;
+                accumulate(
+                    &mut y[s..hi],
+                    &a[r.clone()],
+                    &p[r.clone()],
+                    &b[r.clone()],
+                    &q[r],
+                );
+                // Above: row i, column i + d, value at index i.
+                let e = hi.min(n - d).max(lo);
+                accumulate(
+                    &mut y[lo..e],
+                    &a[lo..e],
+                    &p[lo + d..e + d],
+                    &b[lo..e],
+                    &q[lo + d..e + d],
+                );
             }
-            *yi = s;
         }
+    }
+}
+
+/// y += a·p + b·q elementwise (all the same length).
+fn accumulate(y: &mut [f64], a: &[f64], p: &[f64], b: &[f64], q: &[f64]) {
+    for (((yi, a), p), (b, q)) in y.iter_mut().zip(a).zip(p).zip(b.iter().zip(q)) {
+        *yi += a * p + b * q;
     }
 }
 

@@ -1,9 +1,12 @@
 //! Cholesky factorisation of the symmetric positive definite banded system matrices, in band
 //! storage.
 //!
-//! The nodes are numbered along the line, so every matrix has a constant half-bandwidth bw (7)
-//! and its Cholesky factor L fits in the same band: no fill outside it, and no ordering to
-//! compute. The factorisation costs O(n·bw²) and a solve O(n·bw), on contiguous memory.
+//! The nodes are numbered along the line, so every matrix has a constant half-bandwidth bw (the
+//! widest coupling actually present: 5 for the catenary) and its Cholesky factor L fits in the
+//! same band: no fill outside it, and no ordering to compute. The factorisation costs
+//! O(n·bw²) and a solve O(n·bw), on contiguous memory. A solve is a chain of dependent
+//! unknowns, so its speed is the latency of one link: the layout below keeps each link to one
+//! multiply and one subtraction, with the previous unknowns in registers.
 //!
 //! Why this is written here rather than taken from a crate:
 //! - **Speed.** `nalgebra-sparse`'s `CscCholesky`, used before, is a general sparse code. Its
@@ -29,12 +32,16 @@ pub struct SpdSolver {
     /// L's lower band column by column, as [`SymBand`] stores A: L[i][j] at
     /// `j·(bw + 1) + (i − j)` for j ≤ i ≤ j + bw.
     l: Vec<f64>,
-    /// 1 / L[j][j]: the substitutions multiply instead of divide, which takes the division's
-    /// latency off their dependency chain (each unknown waits on the previous one).
-    inv_diag: Vec<f64>,
-    /// L again row by row, for the forward substitution: L[i][i − k] at `i·(bw + 1) + k`,
-    /// 0 where i − k < 0.
-    lrow: Vec<f64>,
+    /// The solves use A = U·D·Uᵀ with U = L·diag(L)⁻¹ (unit lower triangular) and
+    /// D = diag(L)²: a substitution then waits on the previous unknown for one multiply and one
+    /// subtraction (with L itself, also for a multiply by 1 / L[j][j], or a division).
+    /// U by columns, as `l`.
+    ucol: Vec<f64>,
+    /// U by rows, for the forward substitution: U[i][i − k] at `i·(bw + 1) + k`, 0 where
+    /// i − k < 0.
+    urow: Vec<f64>,
+    /// 1 / D[j].
+    inv_d: Vec<f64>,
 }
 
 impl SpdSolver {
@@ -44,28 +51,37 @@ impl SpdSolver {
             n: a.n(),
             bw: a.occupied_bw(),
             l: Vec::new(),
-            inv_diag: Vec::new(),
-            lrow: Vec::new(),
+            ucol: Vec::new(),
+            urow: Vec::new(),
+            inv_d: Vec::new(),
         };
         s.refactor(a, what)?;
         Ok(s)
     }
 
-    /// Factorises new values of the same order in place (a dropper going slack or taut).
+    /// Factorises new values of the same order in place.
     pub fn refactor(&mut self, a: &SymBand, what: &'static str) -> Result<(), FeError> {
-        self.refactor_from(a, 0, what)
+        let n = a.n();
+        self.refactor_changed(a, 0, n.saturating_sub(1), what)
+            .map(|_| ())
     }
 
-    /// As [`Self::refactor`] when `a` differs from the matrix factorised last only in entries
-    /// (i, j) with i, j ≥ `first`: column j of L depends only on A's columns ≤ j, so columns
-    /// before `first` are kept, and the result is bit for bit a fresh factorisation. (A dropper
-    /// at DOFs c < m changes (c, c), (m, c), (m, m): `first` = c.)
-    pub fn refactor_from(
+    /// As [`Self::refactor`] when `a` differs from the matrix factorised last only in columns
+    /// `first..=last` (a dropper at DOFs c < m changes (c, c), (m, c), (m, m): c..=m), and bit
+    /// for bit the same as a fresh factorisation. Returns the number of columns recomputed.
+    ///
+    /// Column j of L depends only on A's column j and L's bw columns before it. So columns
+    /// before `first` are kept; and past `last`, once bw consecutive recomputed columns come
+    /// out identical to the old ones (bits, and the pivots), every later column would too,
+    /// and the rest is kept. In the mass-dominated effective matrix a change's effect on L
+    /// decays by orders of magnitude per node and is below rounding a few tens of DOFs on.
+    pub fn refactor_changed(
         &mut self,
         a: &SymBand,
         first: usize,
+        last: usize,
         what: &'static str,
-    ) -> Result<(), FeError> {
+    ) -> Result<usize, FeError> {
         let (n, bw) = (a.n(), a.occupied_bw());
         let w = bw + 1;
         let first = if (n, bw) == (self.n, self.bw) && self.l.len() == n * w {
@@ -76,43 +92,79 @@ impl SpdSolver {
         self.n = n;
         self.bw = bw;
         self.l.resize(n * w, 0.0);
-        self.inv_diag.resize(n, 0.0);
-        let l = &mut self.l;
-        // Left-looking, column j from the columns k ∈ [j − bw, j) already done:
-        // L[i][j] = (A[i][j] − Σ_k L[i][k]·L[j][k]) / L[j][j], i = j..=j + bw.
+        self.inv_d.resize(n, 0.0);
+        let (mut col, mut same, mut end) = (vec![0.0; w], 0usize, n);
         for j in first..n {
-            let last = (j + bw).min(n - 1);
-            for i in j..=last {
-                let mut s = a.get(i, j);
-                for k in i.saturating_sub(bw)..j {
-                    s -= l[k * w + (i - k)] * l[k * w + (j - k)];
-                }
-                if i == j {
-                    // Not positive: not SPD (or NaN in the data).
-                    if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                        // Leave no half-updated factor that a later partial refactorisation
-                        // could build on.
-                        self.l.clear();
-                        return Err(FeError::NotPositiveDefinite { what });
-                    }
-                    l[j * w] = s.sqrt();
-                    self.inv_diag[j] = 1.0 / l[j * w];
-                } else {
-                    l[j * w + (i - j)] = s / l[j * w];
-                }
-            }
-            for i in last + 1..j + w {
-                l[j * w + (i - j)] = 0.0;
+            let Some(inv_d) = self.column(a, j, &mut col) else {
+                // Leave no half-updated factor that a later partial refactorisation could
+                // build on.
+                self.l.clear();
+                return Err(FeError::NotPositiveDefinite { what });
+            };
+            let old = &mut self.l[j * w..j * w + w];
+            same = if j > last && *old == col[..] && self.inv_d[j] == inv_d {
+                same + 1
+            } else {
+                0
+            };
+            old.copy_from_slice(&col);
+            self.inv_d[j] = inv_d;
+            if same >= bw {
+                end = j + 1;
+                break;
             }
         }
-        // Rows before `first` hold only columns before it: unchanged.
-        self.lrow.resize(n * w, 0.0);
-        for i in first..n {
+        self.derive_unit_factor(first, end);
+        Ok(end - first)
+    }
+
+    /// Column j of L into `col` (left-looking, from L's columns j − bw..j):
+    /// L[i][j] = (A[i][j] − Σ_k L[i][k]·L[j][k]) / L[j][j], i = j..=j + bw, 0 past the end.
+    /// Returns 1 / L[j][j]², or None when the pivot is not positive (not SPD, or NaN).
+    fn column(&self, a: &SymBand, j: usize, col: &mut [f64]) -> Option<f64> {
+        let (n, bw, w) = (self.n, self.bw, self.bw + 1);
+        let l = &self.l;
+        let last = (j + bw).min(n - 1);
+        let mut inv_d = 0.0;
+        for i in j..=last {
+            let mut s = a.get(i, j);
+            for k in i.saturating_sub(bw)..j {
+                s -= l[k * w + (i - k)] * l[k * w + (j - k)];
+            }
+            if i == j {
+                if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                    return None;
+                }
+                col[0] = s.sqrt();
+                inv_d = 1.0 / s;
+            } else {
+                col[i - j] = s / col[0];
+            }
+        }
+        col[last - j + 1..].iter_mut().for_each(|v| *v = 0.0);
+        Some(inv_d)
+    }
+
+    /// U's columns first..end from L's, and its rows that hold them.
+    fn derive_unit_factor(&mut self, first: usize, end: usize) {
+        let (n, w) = (self.n, self.bw + 1);
+        self.ucol.resize(n * w, 0.0);
+        for j in first..end {
             for k in 0..w {
-                self.lrow[i * w + k] = if k <= i { l[(i - k) * w + k] } else { 0.0 };
+                self.ucol[j * w + k] = self.l[j * w + k] / self.l[j * w];
             }
         }
-        Ok(())
+        // Row i holds columns i − bw..=i.
+        self.urow.resize(n * w, 0.0);
+        for i in first..(end + w - 1).min(n) {
+            for k in 0..w {
+                self.urow[i * w + k] = if k <= i {
+                    self.ucol[(i - k) * w + k]
+                } else {
+                    0.0
+                };
+            }
+        }
     }
 
     /// Half-bandwidth of the factor.
@@ -120,9 +172,9 @@ impl SpdSolver {
         self.bw
     }
 
-    /// Solves A·x = b in place: L·y = b forward, then Lᵀ·x = y backward. Each unknown is a
-    /// dot product with the bw unknowns just before (after) it, farthest term first, so the
-    /// chain from one unknown to the next is one multiply–subtract–multiply. The catenary's
+    /// Solves A·x = b in place: U·z = b forward, then Uᵀ·x = D⁻¹·z backward. Each unknown is
+    /// a dot product with the bw unknowns just before (after) it, farthest term first, so the
+    /// chain from one unknown to the next is one multiply and one subtraction. The catenary's
     /// width (5) has a loop that keeps those unknowns in registers (an array window went
     /// through the stack and stalled on store forwarding); it does the same operations in the
     /// same order as the general loop (bit for bit).
@@ -133,21 +185,18 @@ impl SpdSolver {
         }
     }
 
-    /// [`Self::solve`] for bw = 5: y1..y5 are the unknowns 1..5 places back (ahead).
+    /// [`Self::solve`] for bw = 5: z1..z5 (x1..x5) are the unknowns 1..5 places back (ahead).
     fn solve_bw5(&self, b: &mut [f64]) {
-        let (mut y1, mut y2, mut y3, mut y4, mut y5) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        let rows = self.lrow.chunks_exact(6).zip(b.iter_mut());
-        for ((r, bi), inv) in rows.zip(&self.inv_diag) {
-            let s = *bi - r[5] * y5 - r[4] * y4 - r[3] * y3 - r[2] * y2 - r[1] * y1;
-            let y = s * inv;
-            *bi = y;
-            (y5, y4, y3, y2, y1) = (y4, y3, y2, y1, y);
+        let (mut z1, mut z2, mut z3, mut z4, mut z5) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (r, bi) in self.urow.chunks_exact(6).zip(b.iter_mut()) {
+            let z = *bi - r[5] * z5 - r[4] * z4 - r[3] * z3 - r[2] * z2 - r[1] * z1;
+            *bi = z;
+            (z5, z4, z3, z2, z1) = (z4, z3, z2, z1, z);
         }
         let (mut x1, mut x2, mut x3, mut x4, mut x5) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        let cols = self.l.chunks_exact(6).zip(b.iter_mut());
-        for ((c, bj), inv) in cols.zip(&self.inv_diag).rev() {
-            let s = *bj - c[5] * x5 - c[4] * x4 - c[3] * x3 - c[2] * x2 - c[1] * x1;
-            let x = s * inv;
+        let cols = self.ucol.chunks_exact(6).zip(b.iter_mut());
+        for ((c, bj), inv) in cols.zip(&self.inv_d).rev() {
+            let x = *bj * inv - c[5] * x5 - c[4] * x4 - c[3] * x3 - c[2] * x2 - c[1] * x1;
             *bj = x;
             (x5, x4, x3, x2, x1) = (x4, x3, x2, x1, x);
         }
@@ -156,32 +205,35 @@ impl SpdSolver {
     /// [`Self::solve`] for any bw: the forward substitution column by column (each column's
     /// updates in the same order as the row form's sum).
     fn solve_any(&self, b: &mut [f64]) {
-        let (n, w) = (self.n, self.bw + 1);
-        let l = &self.l;
+        let n = self.n;
         for j in 0..n {
-            let col = &l[j * w..j * w + w];
-            let yj = b[j] * self.inv_diag[j];
-            b[j] = yj;
-            let last = (j + self.bw).min(n - 1);
-            for (i, lij) in (j + 1..=last).zip(&col[1..]) {
-                b[i] -= lij * yj;
-            }
+            self.forward_column(b, j);
         }
-        self.backward(b, 0, n);
+        for j in (0..n).rev() {
+            b[j] = self.backward_row(b, j);
+        }
     }
 
-    /// Lᵀ·x = y for the unknowns j ∈ [lo, hi), the ones from hi on taken as they are in b.
-    fn backward(&self, b: &mut [f64], lo: usize, hi: usize) {
+    /// Forward substitution, column j: z_j = b[j] is final; pushes it into the rows below.
+    fn forward_column(&self, b: &mut [f64], j: usize) {
         let (n, w) = (self.n, self.bw + 1);
-        for j in (lo..hi).rev() {
-            let col = &self.l[j * w..j * w + w];
-            let last = (j + self.bw).min(n - 1);
-            let mut s = b[j];
-            for k in (1..=last - j).rev() {
-                s -= col[k] * b[j + k];
-            }
-            b[j] = s * self.inv_diag[j];
+        let zj = b[j];
+        let last = (j + self.bw).min(n - 1);
+        for (i, uij) in (j + 1..=last).zip(&self.ucol[j * w + 1..j * w + w]) {
+            b[i] -= uij * zj;
         }
+    }
+
+    /// Backward substitution, unknown j, from z_j in b[j] and the unknowns after it.
+    fn backward_row(&self, b: &[f64], j: usize) -> f64 {
+        let (n, w) = (self.n, self.bw + 1);
+        let col = &self.ucol[j * w..j * w + w];
+        let last = (j + self.bw).min(n - 1);
+        let mut s = b[j] * self.inv_d[j];
+        for k in (1..=last - j).rev() {
+            s -= col[k] * b[j + k];
+        }
+        s
     }
 
     /// Solves A·x = f for a load f on a few DOFs (`dofs`, weights `w`), computing x only where
@@ -207,23 +259,13 @@ impl SpdSolver {
         for (&d, &v) in dofs.iter().zip(w) {
             x[d] += v;
         }
-        let width = self.bw + 1;
-        // Forward: y is 0 before d0 (the load starts there).
+        // Forward: z is 0 before d0 (the load starts there).
         let (mut peak, mut quiet, mut hi) = (0.0f64, 0usize, n);
         for j in d0..n {
-            let col = &self.l[j * width..j * width + width];
-            let yj = x[j] * self.inv_diag[j];
-            x[j] = yj;
-            let last = (j + bw).min(n - 1);
-            for (i, lij) in (j + 1..=last).zip(&col[1..]) {
-                x[i] -= lij * yj;
-            }
-            peak = peak.max(yj.abs());
-            quiet = if yj.abs() <= rel_tol * peak {
-                quiet + 1
-            } else {
-                0
-            };
+            self.forward_column(x, j);
+            let zj = x[j].abs();
+            peak = peak.max(zj);
+            quiet = if zj <= rel_tol * peak { quiet + 1 } else { 0 };
             if j >= d1 && quiet > bw {
                 hi = j + 1;
                 // Drop the partial sums already pushed past the cut.
@@ -236,13 +278,7 @@ impl SpdSolver {
         // Backward: down from the cut, on below d0 until the values are negligible.
         let (mut peak, mut quiet, mut lo) = (0.0f64, 0usize, 0);
         for j in (0..hi).rev() {
-            let col = &self.l[j * width..j * width + width];
-            let last = (j + bw).min(n - 1);
-            let mut s = x[j];
-            for k in (1..=last - j).rev() {
-                s -= col[k] * x[j + k];
-            }
-            let xj = s * self.inv_diag[j];
+            let xj = self.backward_row(x, j);
             x[j] = xj;
             peak = peak.max(xj.abs());
             quiet = if xj.abs() <= rel_tol * peak {
@@ -379,20 +415,32 @@ mod tests {
 
     #[test]
     fn a_partial_refactorisation_is_a_fresh_one_bit_for_bit() {
-        let a = stiff_band(300, 5, 0.05);
+        let a = stiff_band(3000, 5, 0.01);
         let mut s = SpdSolver::factor(&a, "test").unwrap();
         let mut a2 = a.clone();
-        a2.add(120, 120, 0.5);
-        a2.add(122, 120, -0.25);
-        a2.add(122, 122, 0.5);
-        s.refactor_from(&a2, 120, "test").unwrap();
+        a2.add(1200, 1200, 0.5);
+        a2.add(1202, 1200, -0.25);
+        a2.add(1202, 1202, 0.5);
+        let done = s.refactor_changed(&a2, 1200, 1202, "test").unwrap();
         let fresh = SpdSolver::factor(&a2, "test").unwrap();
         assert_eq!(s.l, fresh.l);
-        assert_eq!(s.inv_diag, fresh.inv_diag);
+        assert_eq!((&s.ucol, &s.urow), (&fresh.ucol, &fresh.urow));
+        assert_eq!(s.inv_d, fresh.inv_d);
+        assert!(
+            done < 200,
+            "stops once the columns repeat: {done} recomputed"
+        );
         // Starting too late would keep stale columns: the check can fail.
         let mut late = SpdSolver::factor(&a, "test").unwrap();
-        late.refactor_from(&a2, 121, "test").unwrap();
+        late.refactor_changed(&a2, 1201, 1202, "test").unwrap();
         assert_ne!(late.l, fresh.l);
+        // With slow decay it runs on to the end, still exact.
+        let b = stiff_band(300, 5, 0.07);
+        let mut b2 = b.clone();
+        b2.add(100, 100, 0.5);
+        let mut s = SpdSolver::factor(&b, "test").unwrap();
+        s.refactor_changed(&b2, 100, 100, "test").unwrap();
+        assert_eq!(s.l, SpdSolver::factor(&b2, "test").unwrap().l);
     }
 
     #[test]

@@ -204,17 +204,22 @@ impl FeSystem {
             let op = self.hht.one_plus_alpha();
             self.model
                 .add_dropper_stiffness(&mut self.keff, &self.taut, op);
-            // Only the droppers that changed alter the matrix, in their own DOFs (WC < WM): L's columns
-            // before the first of them stay (bit for bit those of a fresh factorisation).
-            let first = self
+            // Only the droppers that changed alter the matrix, in their own DOFs c..=m.
+            let (mut first, mut last) = (usize::MAX, 0);
+            let changed = self.taut.iter().zip(&self.factored_taut);
+            for (d, _) in self
                 .model
                 .droppers
                 .iter()
-                .zip(self.taut.iter().zip(&self.factored_taut))
-                .find(|(_, (a, b))| a != b)
-                .map_or(0, |(d, _)| d.node * NDOF_NODE + WC);
+                .zip(changed)
+                .filter(|(_, (a, b))| a != b)
+            {
+                let (c, m) = (d.node * NDOF_NODE + WC, d.node * NDOF_NODE + WM);
+                first = first.min(c.min(m));
+                last = last.max(c.max(m));
+            }
             self.solver
-                .refactor_from(&self.keff, first, "catenary effective matrix")?;
+                .refactor_changed(&self.keff, first, last, "catenary effective matrix")?;
             self.factored_taut = self.taut.clone();
             self.refactorizations += 1;
         }
