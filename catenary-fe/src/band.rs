@@ -55,6 +55,12 @@ impl SymBand {
         self.data[self.idx(i, j)]
     }
 
+    /// Sets (i, j) and, by symmetry, (j, i) to v.
+    pub fn set(&mut self, i: usize, j: usize, v: f64) {
+        let k = self.idx(i, j);
+        self.data[k] = v;
+    }
+
     /// Adds v to (i, j) and, by symmetry, (j, i).
     pub fn add(&mut self, i: usize, j: usize, v: f64) {
         let k = self.idx(i, j);

@@ -200,14 +200,13 @@ impl FeSystem {
 
     fn sync_factorization(&mut self) -> Result<(), FeError> {
         if self.taut != self.factored_taut {
-            self.keff = self.base_eff.clone();
-            let op = self.hht.one_plus_alpha();
-            self.model
-                .add_dropper_stiffness(&mut self.keff, &self.taut, op);
-            // Only the droppers that changed alter the matrix, in their own DOFs c..=m.
+            // Only the droppers that changed alter the matrix, in their own DOFs c..=m: their
+            // entries are rewritten from the dropper-free matrix (the same single addition as
+            // a rebuild from it, so the same bits), the rest of keff is already right.
+            let kd = self.model.params.dropper.stiffness * self.hht.one_plus_alpha();
             let (mut first, mut last) = (usize::MAX, 0);
             let changed = self.taut.iter().zip(&self.factored_taut);
-            for (d, _) in self
+            for (d, (&taut, _)) in self
                 .model
                 .droppers
                 .iter()
@@ -215,12 +214,16 @@ impl FeSystem {
                 .filter(|(_, (a, b))| a != b)
             {
                 let (c, m) = (d.node * NDOF_NODE + WC, d.node * NDOF_NODE + WM);
+                for (i, j, v) in [(c, c, kd), (m, m, kd), (m, c, -kd)] {
+                    let base = self.base_eff.get(i, j);
+                    self.keff.set(i, j, if taut { base + v } else { base });
+                }
                 first = first.min(c.min(m));
                 last = last.max(c.max(m));
             }
             self.solver
                 .refactor_changed(&self.keff, first, last, "catenary effective matrix")?;
-            self.factored_taut = self.taut.clone();
+            self.factored_taut.copy_from_slice(&self.taut);
             self.refactorizations += 1;
         }
         Ok(())
@@ -337,7 +340,9 @@ impl FeSystem {
                 self.sync_factorization()?;
                 continue;
             }
-            if !lam.is_finite() || self.ustar.iter().any(|v| !v.is_finite()) {
+            // A fold without early exit: it vectorises, and the answer is nearly always no.
+            let bad = self.ustar.iter().fold(false, |b, v| b | !v.is_finite());
+            if !lam.is_finite() || bad {
                 return Err(FeError::NonFinite {
                     what: "catenary solution",
                 });
