@@ -1,12 +1,19 @@
 //! [`FeSystem`]: catenary + lumped pantograph + penalty contact, stepped with HHT-α.
 //!
 //! The catenary's effective matrix holds the beams, supports, Rayleigh damping and the taut
-//! droppers; it is factorised once and refactorised only when a dropper changes state. The
-//! moving contact is kept out of it: each substep solves once for the load-free response u*
-//! and once for the response z to a unit load at the contact point, and the pantograph gives
-//! y* and the (constant) head response hp. The unilateral penalty law
-//! λ = k_c·max(0, y_head − w(x)) is then a scalar equation solved exactly:
+//! droppers; it is factorised once and refactorised only when a dropper changes state, and
+//! then only from the changed dropper's DOFs to where the factor's columns come out as before
+//! ([`SpdSolver::refactor_changed`], exactly a fresh factorisation). The moving contact is kept
+//! out of it: each substep solves once for the load-free response u* and once, locally
+//! ([`SpdSolver::solve_local`]: it decays by orders of magnitude per element), for the response
+//! z to a unit load at the contact point, and the pantograph gives y* and the (constant) head
+//! response hp. The unilateral penalty law λ = k_c·max(0, y_head − w(x)) is then a scalar
+//! equation solved exactly:
 //! p0 = y*_head − w0(x) − N·u*; λ = k_c·p0 / (1 + k_c(1+α)(hp_head + N·z)) if p0 > 0, else 0.
+//!
+//! Cost per substep (EN 50318 case, 4804 DOFs; perf): the u* solve ~37 %, the right-hand
+//! side's M·p + K·q ~28 %, the rest of the substep and the HHT update ~20 %, z and the
+//! refactorisations ~5 % each or less. All are O(n) passes over the whole line.
 
 use nalgebra::DVector;
 
