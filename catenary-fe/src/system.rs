@@ -5,7 +5,7 @@
 //! then only from the changed dropper's DOFs to where the factor's columns come out as before
 //! ([`SpdSolver::refactor_changed`], exactly a fresh factorisation). The moving contact is kept
 //! out of it: each substep solves once for the load-free response u* and once, locally
-//! ([`SpdSolver::solve_local`]: it decays by orders of magnitude per element), for the response
+//! ([`SpdSolver::solve_local`]: it decays about tenfold per element), for the response
 //! z to a unit load at the contact point, and the pantograph gives y* and the (constant) head
 //! response hp. The unilateral penalty law λ = k_c·max(0, y_head − w(x)) is then a scalar
 //! equation solved exactly:
@@ -387,6 +387,12 @@ impl FeSystem {
     /// Contact position along the line (m).
     pub fn contact_position(&self) -> f64 {
         self.x
+    }
+
+    /// The factorised effective matrix (tests of the local unit-load solve on it).
+    #[cfg(test)]
+    pub(crate) fn effective_solver(&self) -> &SpdSolver {
+        &self.solver
     }
 
     /// Number of refactorisations of the effective matrix since construction (or restore).

@@ -238,3 +238,35 @@ fn paper_pantograph_couples() {
     let mean = sum / 1500.0;
     assert!(mean > 50.0 && mean < 150.0, "mean {mean}");
 }
+
+/// The unit-load response z of a substep, solved only where it is not negligible
+/// ([`crate::solver::SpdSolver::solve_local`]), against the full solve on the EN 50318 line's
+/// effective matrix, at contact points all along it (ends, supports, droppers, mid-element):
+/// the same to 1e-15 of its peak, and local (≤ 266 DOFs were measured, not the 4804).
+#[test]
+fn the_local_unit_load_response_is_the_full_one_on_the_reference_line() {
+    let cat = reference();
+    let sys = FeSystem::new(&cat, &en_pantograph(), 30.0, 1e-3, 1).expect("system");
+    let (m, solver) = (sys.model(), sys.effective_solver());
+    let len = cat.line_length();
+    let mut widest = 0;
+    for i in 0..=300 {
+        let x = len * i as f64 / 300.0;
+        let (dofs, nsh) = m.contact_shape(x).expect("on the line");
+        let mut full = vec![0.0; m.ndof];
+        for (&d, &w) in dofs.iter().zip(&nsh) {
+            full[d] += w;
+        }
+        solver.solve(&mut full);
+        let mut z = vec![0.0; m.ndof];
+        let (lo, hi) = solver.solve_local(&dofs, &nsh, &mut z, 1e-30);
+        widest = widest.max(hi - lo);
+        let peak = full.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let err = full
+            .iter()
+            .zip(&z)
+            .fold(0.0f64, |a, (f, l)| a.max((f - l).abs()));
+        assert!(err <= 1e-15 * peak, "x = {x}: error {err}, peak {peak}");
+    }
+    assert!(widest < 400, "z spans up to {widest} DOFs");
+}
