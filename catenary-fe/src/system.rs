@@ -267,18 +267,16 @@ impl FeSystem {
         Ok(())
     }
 
-    fn substep(&mut self, x_new: f64, u_in: f64) -> Result<(), FeError> {
-        let hht = self.hht;
-        let op = hht.one_plus_alpha();
-        let al = hht.alpha;
-        let (dofs, nsh) = self.model.contact_shape(x_new)?;
-        let w0 = self.model.static_height(x_new)?;
+    /// rhs0: the state-independent part of the catenary's right-hand side for the next
+    /// substep (HHT terms of M and K_base, the droppers' damping and their α-weighted old
+    /// forces, the old contact force's α share).
+    fn catenary_rhs(&mut self) -> Result<(), FeError> {
+        let al = self.hht.alpha;
         let (ar, br) = (
             self.model.params.damping.alpha,
             self.model.params.damping.beta,
         );
-        // State-independent part of the catenary rhs.
-        hht.rhs_parts(
+        self.hht.rhs_parts(
             ar,
             br,
             &self.u,
@@ -305,6 +303,16 @@ impl FeSystem {
                 self.rhs0[d_old[i]] -= al * n_old[i] * self.lambda;
             }
         }
+        Ok(())
+    }
+
+    fn substep(&mut self, x_new: f64, u_in: f64) -> Result<(), FeError> {
+        let hht = self.hht;
+        let op = hht.one_plus_alpha();
+        let al = hht.alpha;
+        let (dofs, nsh) = self.model.contact_shape(x_new)?;
+        let w0 = self.model.static_height(x_new)?;
+        self.catenary_rhs()?;
         // Pantograph rhs without the new contact force.
         let pan = &self.pan;
         let r = &self.y * hht.c1 - &self.yd * hht.c4 - &self.ydd * hht.c5;
