@@ -1,9 +1,12 @@
 //! Cholesky factorisation of the symmetric positive definite banded system matrices, in band
 //! storage.
 //!
-//! The nodes are numbered along the line, so every matrix has a constant half-bandwidth bw (7)
-//! and its Cholesky factor L fits in the same band: no fill outside it, and no ordering to
-//! compute. The factorisation costs O(n·bw²) and a solve O(n·bw), on contiguous memory.
+//! The nodes are numbered along the line, so every matrix has a constant half-bandwidth bw (the
+//! widest coupling actually present: 5 for the catenary) and its Cholesky factor L fits in the
+//! same band: no fill outside it, and no ordering to compute. The factorisation costs
+//! O(n·bw²) and a solve O(n·bw), on contiguous memory. A solve is a chain of dependent
+//! unknowns, so its speed is the latency of one link: the layout below keeps each link to one
+//! multiply and one subtraction, with the previous unknowns in registers.
 //!
 //! Why this is written here rather than taken from a crate:
 //! - **Speed.** `nalgebra-sparse`'s `CscCholesky`, used before, is a general sparse code. Its
@@ -23,10 +26,22 @@ use crate::error::FeError;
 #[derive(Debug, Clone)]
 pub struct SpdSolver {
     n: usize,
+    /// Half-bandwidth of L: A's occupied bandwidth ([`SymBand::occupied_bw`]), which L does not
+    /// exceed (no fill outside the band).
     bw: usize,
     /// L's lower band column by column, as [`SymBand`] stores A: L[i][j] at
     /// `j·(bw + 1) + (i − j)` for j ≤ i ≤ j + bw.
     l: Vec<f64>,
+    /// The solves use A = U·D·Uᵀ with U = L·diag(L)⁻¹ (unit lower triangular) and
+    /// D = diag(L)²: a substitution then waits on the previous unknown for one multiply and one
+    /// subtraction (with L itself, also for a multiply by 1 / L[j][j], or a division).
+    /// U by columns, as `l`.
+    ucol: Vec<f64>,
+    /// U by rows, for the forward substitution: U[i][i − k] at `i·(bw + 1) + k`, 0 where
+    /// i − k < 0.
+    urow: Vec<f64>,
+    /// 1 / D[j].
+    inv_d: Vec<f64>,
 }
 
 impl SpdSolver {
@@ -34,97 +49,250 @@ impl SpdSolver {
     pub fn factor(a: &SymBand, what: &'static str) -> Result<Self, FeError> {
         let mut s = Self {
             n: a.n(),
-            bw: a.bw(),
+            bw: a.occupied_bw(),
             l: Vec::new(),
+            ucol: Vec::new(),
+            urow: Vec::new(),
+            inv_d: Vec::new(),
         };
         s.refactor(a, what)?;
         Ok(s)
     }
 
-    /// Factorises new values of the same shape in place (a dropper going slack or taut).
+    /// Factorises new values of the same order in place.
     pub fn refactor(&mut self, a: &SymBand, what: &'static str) -> Result<(), FeError> {
-        let (n, bw) = (a.n(), a.bw());
-        debug_assert_eq!((n, bw), (self.n, self.bw));
+        let n = a.n();
+        self.refactor_changed(a, 0, n.saturating_sub(1), what)
+            .map(|_| ())
+    }
+
+    /// As [`Self::refactor`] when `a` differs from the matrix factorised last only in columns
+    /// `first..=last` (a dropper at DOFs c < m changes (c, c), (m, c), (m, m): c..=m), and bit
+    /// for bit the same as a fresh factorisation. Returns the number of columns recomputed.
+    ///
+    /// Column j of L depends only on A's column j and L's bw columns before it. So columns
+    /// before `first` are kept; and past `last`, once bw consecutive recomputed columns come
+    /// out identical to the old ones (bits, and the pivots), every later column would too,
+    /// and the rest is kept. In the mass-dominated effective matrix a change's effect on L
+    /// decays geometrically: in the EN 50318 runs a refactorisation recomputes 64 of the 4804
+    /// columns on average.
+    pub fn refactor_changed(
+        &mut self,
+        a: &SymBand,
+        first: usize,
+        last: usize,
+        what: &'static str,
+    ) -> Result<usize, FeError> {
+        let (n, bw) = (a.n(), a.occupied_bw());
         let w = bw + 1;
-        self.l.clear();
+        let first = if (n, bw) == (self.n, self.bw) && self.l.len() == n * w {
+            first.min(n)
+        } else {
+            0
+        };
+        self.n = n;
+        self.bw = bw;
         self.l.resize(n * w, 0.0);
-        let l = &mut self.l;
-        // Left-looking, column j from the columns k ∈ [j − bw, j) already done:
-        // L[i][j] = (A[i][j] − Σ_k L[i][k]·L[j][k]) / L[j][j], i = j..=j + bw.
-        for j in 0..n {
-            let last = (j + bw).min(n - 1);
-            for i in j..=last {
-                let mut s = a.get(i, j);
-                for k in i.saturating_sub(bw)..j {
-                    s -= l[k * w + (i - k)] * l[k * w + (j - k)];
+        self.inv_d.resize(n, 0.0);
+        let (mut col, mut same, mut end) = (vec![0.0; w], 0usize, n);
+        for j in first..n {
+            let Some(inv_d) = self.column(a, j, &mut col) else {
+                // Leave no half-updated factor that a later partial refactorisation could
+                // build on.
+                self.l.clear();
+                return Err(FeError::NotPositiveDefinite { what });
+            };
+            let old = &mut self.l[j * w..j * w + w];
+            same = if j > last && *old == col[..] && self.inv_d[j] == inv_d {
+                same + 1
+            } else {
+                0
+            };
+            old.copy_from_slice(&col);
+            self.inv_d[j] = inv_d;
+            if same >= bw {
+                end = j + 1;
+                break;
+            }
+        }
+        self.derive_unit_factor(first, end);
+        Ok(end - first)
+    }
+
+    /// Column j of L into `col` (left-looking, from L's columns j − bw..j):
+    /// L[i][j] = (A[i][j] − Σ_k L[i][k]·L[j][k]) / L[j][j], i = j..=j + bw, 0 past the end.
+    /// Returns 1 / L[j][j]², or None when the pivot is not positive (not SPD, or NaN).
+    fn column(&self, a: &SymBand, j: usize, col: &mut [f64]) -> Option<f64> {
+        let (n, bw, w) = (self.n, self.bw, self.bw + 1);
+        let l = &self.l;
+        let last = (j + bw).min(n - 1);
+        let mut inv_d = 0.0;
+        for i in j..=last {
+            let mut s = a.get(i, j);
+            for k in i.saturating_sub(bw)..j {
+                s -= l[k * w + (i - k)] * l[k * w + (j - k)];
+            }
+            if i == j {
+                if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                    return None;
                 }
-                if i == j {
-                    // Not positive: not SPD (or NaN in the data).
-                    if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                        return Err(FeError::NotPositiveDefinite { what });
-                    }
-                    l[j * w] = s.sqrt();
+                col[0] = s.sqrt();
+                inv_d = 1.0 / s;
+            } else {
+                col[i - j] = s / col[0];
+            }
+        }
+        col[last - j + 1..].iter_mut().for_each(|v| *v = 0.0);
+        Some(inv_d)
+    }
+
+    /// U's columns first..end from L's, and its rows that hold them.
+    fn derive_unit_factor(&mut self, first: usize, end: usize) {
+        let (n, w) = (self.n, self.bw + 1);
+        self.ucol.resize(n * w, 0.0);
+        for j in first..end {
+            for k in 0..w {
+                self.ucol[j * w + k] = self.l[j * w + k] / self.l[j * w];
+            }
+        }
+        // Row i holds columns i − bw..=i.
+        self.urow.resize(n * w, 0.0);
+        for i in first..(end + w - 1).min(n) {
+            for k in 0..w {
+                self.urow[i * w + k] = if k <= i {
+                    self.ucol[(i - k) * w + k]
                 } else {
-                    l[j * w + (i - j)] = s / l[j * w];
-                }
+                    0.0
+                };
             }
-        }
-        Ok(())
-    }
-
-    /// Solves A·x = b and A·x′ = b′ in place in one pass over L: the two substitutions'
-    /// dependency chains interleave (a substitution waits on each division), so two
-    /// right-hand sides cost little more than one. Bit for bit the same as two [`Self::solve`]s.
-    pub fn solve_pair(&self, b: &mut [f64], b2: &mut [f64]) {
-        let (n, w) = (self.n, self.bw + 1);
-        let l = &self.l;
-        for j in 0..n {
-            let col = &l[j * w..j * w + w];
-            let (yj, y2j) = (b[j] / col[0], b2[j] / col[0]);
-            b[j] = yj;
-            b2[j] = y2j;
-            let last = (j + self.bw).min(n - 1);
-            for (i, lij) in (j + 1..=last).zip(&col[1..]) {
-                b[i] -= lij * yj;
-                b2[i] -= lij * y2j;
-            }
-        }
-        for j in (0..n).rev() {
-            let col = &l[j * w..j * w + w];
-            let last = (j + self.bw).min(n - 1);
-            let (mut s, mut s2) = (b[j], b2[j]);
-            for (i, lij) in (j + 1..=last).zip(&col[1..]) {
-                s -= lij * b[i];
-                s2 -= lij * b2[i];
-            }
-            b[j] = s / col[0];
-            b2[j] = s2 / col[0];
         }
     }
 
-    /// Solves A·x = b in place: L·y = b forward, then Lᵀ·x = y backward, each column of L read
-    /// contiguously.
+    /// Half-bandwidth of the factor.
+    pub fn bw(&self) -> usize {
+        self.bw
+    }
+
+    /// Solves A·x = b in place: U·z = b forward, then Uᵀ·x = D⁻¹·z backward. Each unknown is
+    /// a dot product with the bw unknowns just before (after) it, farthest term first, so the
+    /// chain from one unknown to the next is one multiply and one subtraction. The catenary's
+    /// width (5) has a loop that keeps those unknowns in registers (an array window went
+    /// through the stack and stalled on store forwarding); it does the same operations in the
+    /// same order as the general loop (bit for bit).
     pub fn solve(&self, b: &mut [f64]) {
-        let (n, w) = (self.n, self.bw + 1);
-        let l = &self.l;
+        match self.bw {
+            5 => self.solve_bw5(b),
+            _ => self.solve_any(b),
+        }
+    }
+
+    /// [`Self::solve`] for bw = 5: z1..z5 (x1..x5) are the unknowns 1..5 places back (ahead).
+    fn solve_bw5(&self, b: &mut [f64]) {
+        let (mut z1, mut z2, mut z3, mut z4, mut z5) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (r, bi) in self.urow.chunks_exact(6).zip(b.iter_mut()) {
+            let z = *bi - r[5] * z5 - r[4] * z4 - r[3] * z3 - r[2] * z2 - r[1] * z1;
+            *bi = z;
+            (z5, z4, z3, z2, z1) = (z4, z3, z2, z1, z);
+        }
+        let (mut x1, mut x2, mut x3, mut x4, mut x5) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let cols = self.ucol.chunks_exact(6).zip(b.iter_mut());
+        for ((c, bj), inv) in cols.zip(&self.inv_d).rev() {
+            let x = *bj * inv - c[5] * x5 - c[4] * x4 - c[3] * x3 - c[2] * x2 - c[1] * x1;
+            *bj = x;
+            (x5, x4, x3, x2, x1) = (x4, x3, x2, x1, x);
+        }
+    }
+
+    /// [`Self::solve`] for any bw: the forward substitution column by column (each column's
+    /// updates in the same order as the row form's sum).
+    fn solve_any(&self, b: &mut [f64]) {
+        let n = self.n;
         for j in 0..n {
-            let col = &l[j * w..j * w + w];
-            let yj = b[j] / col[0];
-            b[j] = yj;
-            let last = (j + self.bw).min(n - 1);
-            for (i, lij) in (j + 1..=last).zip(&col[1..]) {
-                b[i] -= lij * yj;
-            }
+            self.forward_column(b, j);
         }
         for j in (0..n).rev() {
-            let col = &l[j * w..j * w + w];
-            let last = (j + self.bw).min(n - 1);
-            let mut s = b[j];
-            for (i, lij) in (j + 1..=last).zip(&col[1..]) {
-                s -= lij * b[i];
-            }
-            b[j] = s / col[0];
+            b[j] = self.backward_row(b, j);
         }
+    }
+
+    /// Forward substitution, column j: z_j = b[j] is final; pushes it into the rows below.
+    fn forward_column(&self, b: &mut [f64], j: usize) {
+        let (n, w) = (self.n, self.bw + 1);
+        let zj = b[j];
+        let last = (j + self.bw).min(n - 1);
+        for (i, uij) in (j + 1..=last).zip(&self.ucol[j * w + 1..j * w + w]) {
+            b[i] -= uij * zj;
+        }
+    }
+
+    /// Backward substitution, unknown j, from z_j in b[j] and the unknowns after it.
+    fn backward_row(&self, b: &[f64], j: usize) -> f64 {
+        let (n, w) = (self.n, self.bw + 1);
+        let col = &self.ucol[j * w..j * w + w];
+        let last = (j + self.bw).min(n - 1);
+        let mut s = b[j] * self.inv_d[j];
+        for k in (1..=last - j).rev() {
+            s -= col[k] * b[j + k];
+        }
+        s
+    }
+
+    /// Solves A·x = f for a load f on a few DOFs (`dofs`, weights `w`), computing x only where
+    /// it is not negligible: the response of the stiff, mass-dominated effective matrix to a
+    /// point load decays geometrically away from it, so past some tens of elements it is below
+    /// `rel_tol` of its peak and is taken as 0. `x` must be all zero on entry; returns the
+    /// range [lo, hi) written, x is zero outside it.
+    ///
+    /// Where the decay is slow the substitutions simply run on to the ends (then exact).
+    /// A run of bw + 1 negligible values stops each substitution: the next value is a
+    /// combination of those bw + 1 and the (zero) load, so it is negligible too.
+    pub fn solve_local(
+        &self,
+        dofs: &[usize],
+        w: &[f64],
+        x: &mut [f64],
+        rel_tol: f64,
+    ) -> (usize, usize) {
+        let (n, bw) = (self.n, self.bw);
+        let (Some(&d0), Some(&d1)) = (dofs.iter().min(), dofs.iter().max()) else {
+            return (0, 0);
+        };
+        for (&d, &v) in dofs.iter().zip(w) {
+            x[d] += v;
+        }
+        // Forward: z is 0 before d0 (the load starts there).
+        let (mut peak, mut quiet, mut hi) = (0.0f64, 0usize, n);
+        for j in d0..n {
+            self.forward_column(x, j);
+            let zj = x[j].abs();
+            peak = peak.max(zj);
+            quiet = if zj <= rel_tol * peak { quiet + 1 } else { 0 };
+            if j >= d1 && quiet > bw {
+                hi = j + 1;
+                // Drop the partial sums already pushed past the cut.
+                for v in &mut x[hi..(hi + bw).min(n)] {
+                    *v = 0.0;
+                }
+                break;
+            }
+        }
+        // Backward: down from the cut, on below d0 until the values are negligible.
+        let (mut peak, mut quiet, mut lo) = (0.0f64, 0usize, 0);
+        for j in (0..hi).rev() {
+            let xj = self.backward_row(x, j);
+            x[j] = xj;
+            peak = peak.max(xj.abs());
+            quiet = if xj.abs() <= rel_tol * peak {
+                quiet + 1
+            } else {
+                0
+            };
+            if j < d0 && quiet > bw {
+                lo = j;
+                break;
+            }
+        }
+        (lo, hi)
     }
 }
 
@@ -176,19 +344,6 @@ mod tests {
     }
 
     #[test]
-    fn a_pair_solve_is_two_solves_bit_for_bit() {
-        let a = band(300, 7, 10);
-        let s = SpdSolver::factor(&a, "test").unwrap();
-        let mut x: Vec<f64> = (0..300).map(|i| (i as f64).cos()).collect();
-        let mut y: Vec<f64> = (0..300).map(|i| (i as f64 * 0.1).sin()).collect();
-        let (mut x1, mut y1) = (x.clone(), y.clone());
-        s.solve(&mut x1);
-        s.solve(&mut y1);
-        s.solve_pair(&mut x, &mut y);
-        assert_eq!((x, y), (x1, y1));
-    }
-
-    #[test]
     fn refactor_takes_the_new_values() {
         let (a, a2) = (band(50, 7, 6), band(50, 7, 7));
         let mut s = SpdSolver::factor(&a, "test").unwrap();
@@ -212,5 +367,108 @@ mod tests {
         let mut nan = band(10, 2, 9);
         nan.add(3, 3, f64::NAN);
         assert!(SpdSolver::factor(&nan, "mass").is_err());
+    }
+
+    /// A mass-dominated matrix like the catenary's effective one: a large diagonal and weak
+    /// couplings, so the point-load response decays by orders of magnitude per band.
+    fn stiff_band(n: usize, bw: usize, coupling: f64) -> SymBand {
+        let mut a = SymBand::zeros(n, bw);
+        for j in 0..n {
+            for i in j + 1..(j + bw + 1).min(n) {
+                a.add(i, j, -coupling * (1.0 + 0.3 * ((i + j) as f64).sin()));
+            }
+            a.add(j, j, 1.0);
+        }
+        a
+    }
+
+    #[test]
+    fn a_local_point_load_solve_matches_the_full_solve() {
+        // Fast decay (truncated well inside) and slow decay (runs to the ends).
+        for (coupling, n, expect_truncated) in [(0.01, 2000, true), (0.07, 200, false)] {
+            let bw = 5;
+            let a = stiff_band(n, bw, coupling);
+            let s = SpdSolver::factor(&a, "test").unwrap();
+            let m = n / 2;
+            let dofs = [m, m + 1, m + 4, m + 5];
+            let w = [0.3, -0.02, 0.7, 0.05];
+            let mut full = vec![0.0; n];
+            for (&d, &v) in dofs.iter().zip(&w) {
+                full[d] += v;
+            }
+            s.solve(&mut full);
+            let mut x = vec![0.0; n];
+            let (lo, hi) = s.solve_local(&dofs, &w, &mut x, 1e-30);
+            assert!(x[..lo].iter().chain(&x[hi..]).all(|&v| v == 0.0));
+            let peak = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = full
+                .iter()
+                .zip(&x)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(err <= 1e-15 * peak, "coupling {coupling}: error {err}");
+            assert_eq!(
+                hi - lo < n / 2,
+                expect_truncated,
+                "coupling {coupling}: [{lo}, {hi})"
+            );
+        }
+    }
+
+    #[test]
+    fn a_partial_refactorisation_is_a_fresh_one_bit_for_bit() {
+        let a = stiff_band(3000, 5, 0.01);
+        let mut s = SpdSolver::factor(&a, "test").unwrap();
+        let mut a2 = a.clone();
+        a2.add(1200, 1200, 0.5);
+        a2.add(1202, 1200, -0.25);
+        a2.add(1202, 1202, 0.5);
+        let done = s.refactor_changed(&a2, 1200, 1202, "test").unwrap();
+        let fresh = SpdSolver::factor(&a2, "test").unwrap();
+        assert_eq!(s.l, fresh.l);
+        assert_eq!((&s.ucol, &s.urow), (&fresh.ucol, &fresh.urow));
+        assert_eq!(s.inv_d, fresh.inv_d);
+        assert!(
+            done < 200,
+            "stops once the columns repeat: {done} recomputed"
+        );
+        // Starting too late would keep stale columns: the check can fail.
+        let mut late = SpdSolver::factor(&a, "test").unwrap();
+        late.refactor_changed(&a2, 1201, 1202, "test").unwrap();
+        assert_ne!(late.l, fresh.l);
+        // With slow decay it runs on to the end, still exact.
+        let b = stiff_band(300, 5, 0.07);
+        let mut b2 = b.clone();
+        b2.add(100, 100, 0.5);
+        let mut s = SpdSolver::factor(&b, "test").unwrap();
+        s.refactor_changed(&b2, 100, 100, "test").unwrap();
+        assert_eq!(s.l, SpdSolver::factor(&b2, "test").unwrap().l);
+    }
+
+    #[test]
+    fn the_factor_uses_the_occupied_bandwidth() {
+        let mut a = SymBand::zeros(20, 7);
+        for j in 0..20 {
+            a.add(j, j, 4.0);
+            if j + 3 < 20 {
+                a.add(j + 3, j, 1.0);
+            }
+        }
+        let s = SpdSolver::factor(&a, "test").unwrap();
+        assert_eq!(s.bw(), 3);
+        let mut x = vec![1.0; 20];
+        s.solve(&mut x);
+        let dense = DMatrix::from_fn(20, 20, |i, j| a.get(i, j));
+        let r = dense * DVector::from_vec(x) - DVector::from_element(20, 1.0);
+        assert!(r.amax() < 1e-14, "residual {}", r.amax());
+    }
+
+    #[test]
+    fn the_width_5_solve_is_the_general_one_bit_for_bit() {
+        let s = SpdSolver::factor(&band(300, 5, 16), "test").unwrap();
+        let b: Vec<f64> = (0..300).map(|i| (i as f64 * 0.3).cos()).collect();
+        let (mut x, mut y) = (b.clone(), b);
+        s.solve(&mut x);
+        s.solve_any(&mut y);
+        assert_eq!(x, y);
     }
 }

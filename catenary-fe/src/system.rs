@@ -1,16 +1,23 @@
 //! [`FeSystem`]: catenary + lumped pantograph + penalty contact, stepped with HHT-α.
 //!
 //! The catenary's effective matrix holds the beams, supports, Rayleigh damping and the taut
-//! droppers; it is factorised once and refactorised only when a dropper changes state. The
-//! moving contact is kept out of it: each substep solves once for the load-free response u*
-//! and once for the response z to a unit load at the contact point, and the pantograph gives
-//! y* and the (constant) head response hp. The unilateral penalty law
-//! λ = k_c·max(0, y_head − w(x)) is then a scalar equation solved exactly:
+//! droppers; it is factorised once and refactorised only when a dropper changes state, and
+//! then only from the changed dropper's DOFs to where the factor's columns come out as before
+//! ([`SpdSolver::refactor_changed`], exactly a fresh factorisation). The moving contact is kept
+//! out of it: each substep solves once for the load-free response u* and once, locally
+//! ([`SpdSolver::solve_local`]: it decays about tenfold per element), for the response
+//! z to a unit load at the contact point, and the pantograph gives y* and the (constant) head
+//! response hp. The unilateral penalty law λ = k_c·max(0, y_head − w(x)) is then a scalar
+//! equation solved exactly:
 //! p0 = y*_head − w0(x) − N·u*; λ = k_c·p0 / (1 + k_c(1+α)(hp_head + N·z)) if p0 > 0, else 0.
+//!
+//! Cost per substep (EN 50318 case, 4804 DOFs; perf): the u* solve ~37 %, the right-hand
+//! side's M·p + K·q ~28 %, the rest of the substep and the HHT update ~20 %, z and the
+//! refactorisations ~5 % each or less. All are O(n) passes over the whole line.
 
 use nalgebra::DVector;
 
-use crate::band::SymBand;
+use crate::band::{BandPair, SymBand};
 use crate::error::FeError;
 use crate::hht::Hht;
 use crate::model::{CatenaryModel, NDOF_NODE, WC, WM};
@@ -20,6 +27,11 @@ use crate::solver::SpdSolver;
 
 /// Most dropper-state iterations within one substep before giving up.
 const MAX_STATE_ITERATIONS: usize = 50;
+
+/// Where the unit-load response z is cut ([`SpdSolver::solve_local`]): relative to its peak.
+/// The contact force is O(100 N) and z's peak O(1e-7 m/N), so the dropped tail moves the
+/// wire by < 1e-35 m, far below the rounding of any displacement in the run.
+const Z_REL_TOL: f64 = 1e-30;
 
 /// Catenary + lumped pantograph + contact, starting from their static equilibrium.
 #[derive(Debug)]
@@ -33,8 +45,12 @@ pub struct FeSystem {
     base_eff: SymBand,
     keff: SymBand,
     solver: SpdSolver,
+    /// M and K_base side by side for the right-hand side's M·pm + K·pk.
+    mk: BandPair,
+    fixed_dofs: Vec<usize>,
     factored_taut: Vec<bool>,
     taut: Vec<bool>,
+    new_taut: Vec<bool>,
     u: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
@@ -50,7 +66,8 @@ pub struct FeSystem {
     rhs0: Vec<f64>,
     ustar: Vec<f64>,
     z: Vec<f64>,
-    tmp: Vec<f64>,
+    /// z is zero outside this range.
+    z_range: (usize, usize),
 }
 
 impl FeSystem {
@@ -102,7 +119,12 @@ impl FeSystem {
         let solver = SpdSolver::factor(&keff, "catenary effective matrix")?;
         let n = model.ndof;
         let np = pantograph.masses.len();
+        let mk = BandPair::new(&model.mass, &model.k_base);
+        let fixed_dofs = (0..n).filter(|&i| model.fixed[i]).collect();
         let mut sys = Self {
+            mk,
+            fixed_dofs,
+            new_taut: taut.clone(),
             pan,
             hht,
             h,
@@ -128,7 +150,7 @@ impl FeSystem {
             rhs0: vec![0.0; n],
             ustar: vec![0.0; n],
             z: vec![0.0; n],
-            tmp: vec![0.0; n],
+            z_range: (0, 0),
             model,
         };
         sys.static_contact(start_position_m)?;
@@ -185,13 +207,30 @@ impl FeSystem {
 
     fn sync_factorization(&mut self) -> Result<(), FeError> {
         if self.taut != self.factored_taut {
-            self.keff = self.base_eff.clone();
-            let op = self.hht.one_plus_alpha();
-            self.model
-                .add_dropper_stiffness(&mut self.keff, &self.taut, op);
+            // Only the droppers that changed alter the matrix, in their own DOFs c..=m: their
+            // entries are rewritten from the dropper-free matrix (the same single addition as
+            // a rebuild from it, so the same bits), the rest of keff is already right.
+            let kd = self.model.params.dropper.stiffness * self.hht.one_plus_alpha();
+            let (mut first, mut last) = (usize::MAX, 0);
+            let changed = self.taut.iter().zip(&self.factored_taut);
+            for (d, (&taut, _)) in self
+                .model
+                .droppers
+                .iter()
+                .zip(changed)
+                .filter(|(_, (a, b))| a != b)
+            {
+                let (c, m) = (d.node * NDOF_NODE + WC, d.node * NDOF_NODE + WM);
+                for (i, j, v) in [(c, c, kd), (m, m, kd), (m, c, -kd)] {
+                    let base = self.base_eff.get(i, j);
+                    self.keff.set(i, j, if taut { base + v } else { base });
+                }
+                first = first.min(c.min(m));
+                last = last.max(c.max(m));
+            }
             self.solver
-                .refactor(&self.keff, "catenary effective matrix")?;
-            self.factored_taut = self.taut.clone();
+                .refactor_changed(&self.keff, first, last, "catenary effective matrix")?;
+            self.factored_taut.copy_from_slice(&self.taut);
             self.refactorizations += 1;
         }
         Ok(())
@@ -228,18 +267,16 @@ impl FeSystem {
         Ok(())
     }
 
-    fn substep(&mut self, x_new: f64, u_in: f64) -> Result<(), FeError> {
-        let hht = self.hht;
-        let op = hht.one_plus_alpha();
-        let al = hht.alpha;
-        let (dofs, nsh) = self.model.contact_shape(x_new)?;
-        let w0 = self.model.static_height(x_new)?;
+    /// rhs0: the state-independent part of the catenary's right-hand side for the next
+    /// substep (HHT terms of M and K_base, the droppers' damping and their α-weighted old
+    /// forces, the old contact force's α share).
+    fn catenary_rhs(&mut self) -> Result<(), FeError> {
+        let al = self.hht.alpha;
         let (ar, br) = (
             self.model.params.damping.alpha,
             self.model.params.damping.beta,
         );
-        // State-independent part of the catenary rhs.
-        hht.rhs_parts(
+        self.hht.rhs_parts(
             ar,
             br,
             &self.u,
@@ -248,11 +285,7 @@ impl FeSystem {
             &mut self.pm,
             &mut self.pk,
         );
-        self.model.mass.matvec(&self.pm, &mut self.rhs0);
-        self.model.k_base.matvec(&self.pk, &mut self.tmp);
-        for i in 0..self.rhs0.len() {
-            self.rhs0[i] += self.tmp[i];
-        }
+        self.mk.apply(&self.pm, &self.pk, &mut self.rhs0);
         let kd = self.model.params.dropper.stiffness;
         for d in &self.model.droppers {
             let (c, m) = (d.node * NDOF_NODE + WC, d.node * NDOF_NODE + WM);
@@ -270,6 +303,16 @@ impl FeSystem {
                 self.rhs0[d_old[i]] -= al * n_old[i] * self.lambda;
             }
         }
+        Ok(())
+    }
+
+    fn substep(&mut self, x_new: f64, u_in: f64) -> Result<(), FeError> {
+        let hht = self.hht;
+        let op = hht.one_plus_alpha();
+        let al = hht.alpha;
+        let (dofs, nsh) = self.model.contact_shape(x_new)?;
+        let w0 = self.model.static_height(x_new)?;
+        self.catenary_rhs()?;
         // Pantograph rhs without the new contact force.
         let pan = &self.pan;
         let r = &self.y * hht.c1 - &self.yd * hht.c4 - &self.ydd * hht.c5;
@@ -285,16 +328,15 @@ impl FeSystem {
         for _ in 0..MAX_STATE_ITERATIONS {
             self.ustar.copy_from_slice(&self.rhs0);
             slack_force(&self.model, &self.taut, -op, &mut self.ustar);
-            for (d, f) in self.model.fixed.iter().zip(self.ustar.iter_mut()) {
-                if *d {
-                    *f = 0.0;
-                }
+            for &d in &self.fixed_dofs {
+                self.ustar[d] = 0.0;
             }
-            self.z.iter_mut().for_each(|v| *v = 0.0);
-            for i in 0..4 {
-                self.z[dofs[i]] += nsh[i];
-            }
-            self.solver.solve_pair(&mut self.ustar, &mut self.z);
+            self.solver.solve(&mut self.ustar);
+            // z, the response to a unit load at the contact point, is local: computed (and
+            // cleared) only where it is not negligible.
+            let (lo, hi) = self.z_range;
+            self.z[lo..hi].iter_mut().for_each(|v| *v = 0.0);
+            self.z_range = self.solver.solve_local(&dofs, &nsh, &mut self.z, Z_REL_TOL);
             let g: f64 = (0..4).map(|i| nsh[i] * self.z[dofs[i]]).sum();
             let wstar = w0 + (0..4).map(|i| nsh[i] * self.ustar[dofs[i]]).sum::<f64>();
             let p0 = ystar[0] - wstar;
@@ -303,16 +345,19 @@ impl FeSystem {
             } else {
                 0.0
             };
-            for i in 0..self.ustar.len() {
-                self.ustar[i] += op * lam * self.z[i];
+            let (lo, hi) = self.z_range;
+            for (u, z) in self.ustar[lo..hi].iter_mut().zip(&self.z[lo..hi]) {
+                *u += op * lam * z;
             }
-            let new = dropper_states(&self.model, &self.ustar);
-            if new != self.taut {
-                self.taut = new;
+            dropper_states_into(&self.model, &self.ustar, &mut self.new_taut);
+            if self.new_taut != self.taut {
+                std::mem::swap(&mut self.taut, &mut self.new_taut);
                 self.sync_factorization()?;
                 continue;
             }
-            if !lam.is_finite() || self.ustar.iter().any(|v| !v.is_finite()) {
+            // A fold without early exit: it vectorises, and the answer is nearly always no.
+            let bad = self.ustar.iter().fold(false, |b, v| b | !v.is_finite());
+            if !lam.is_finite() || bad {
                 return Err(FeError::NonFinite {
                     what: "catenary solution",
                 });
@@ -350,6 +395,12 @@ impl FeSystem {
     /// Contact position along the line (m).
     pub fn contact_position(&self) -> f64 {
         self.x
+    }
+
+    /// The factorised effective matrix (tests of the local unit-load solve on it).
+    #[cfg(test)]
+    pub(crate) fn effective_solver(&self) -> &SpdSolver {
+        &self.solver
     }
 
     /// Number of refactorisations of the effective matrix since construction (or restore).
@@ -478,12 +529,16 @@ fn slack_force(m: &CatenaryModel, taut: &[bool], scale: f64, f: &mut [f64]) {
 
 /// Dropper states implied by incremental displacements u (taut iff total tension > 0).
 fn dropper_states(m: &CatenaryModel, u: &[f64]) -> Vec<bool> {
+    let mut t = vec![false; m.droppers.len()];
+    dropper_states_into(m, u, &mut t);
+    t
+}
+
+/// [`dropper_states`] into a buffer (the substep's, to not allocate per iteration).
+fn dropper_states_into(m: &CatenaryModel, u: &[f64], taut: &mut [bool]) {
     let kd = m.params.dropper.stiffness;
-    m.droppers
-        .iter()
-        .map(|d| {
-            let de = u[d.node * NDOF_NODE + WM] - u[d.node * NDOF_NODE + WC];
-            d.static_tension + kd * de > 0.0
-        })
-        .collect()
+    for (d, t) in m.droppers.iter().zip(taut.iter_mut()) {
+        let de = u[d.node * NDOF_NODE + WM] - u[d.node * NDOF_NODE + WC];
+        *t = d.static_tension + kd * de > 0.0;
+    }
 }
