@@ -1,0 +1,140 @@
+//! Liveliness: the tokens that say who is up, subscribed and started, and the guard that
+//! turns a guarded token's withdrawal into the loss of its participant.
+
+use std::time::{Duration, Instant};
+
+use protocol::wire::{keys, Role};
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+use crate::{zerr, Incoming, Link, RuntimeError, TOKEN_QUERY_TIMEOUT};
+
+impl Link {
+    /// Follows the liveliness tokens under a key expression (including those already present).
+    pub fn watch_liveliness(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let tx = self.tx.clone();
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(key.to_string())
+            .history(true)
+            .callback(move |sample| {
+                let _ = tx.send(Incoming::Liveliness {
+                    key: sample.key_expr().as_str().to_string(),
+                    alive: sample.kind() == SampleKind::Put,
+                });
+            })
+            .wait()
+            .map_err(zerr)?;
+        self.liveliness_subscribers.push(sub);
+        Ok(())
+    }
+
+    /// Declares a liveliness token held as long as the link lives.
+    pub fn declare_token(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.to_string())
+            .wait()
+            .map_err(zerr)?;
+        self.tokens.push(token);
+        Ok(())
+    }
+
+    /// Whether the liveliness token `key` is still declared somewhere this session can reach:
+    /// a liveliness query, answered from the network's declarations. A session that closed or
+    /// was killed, or whose links are cut, has none.
+    pub(crate) fn token_answers(&self, key: &str) -> bool {
+        let asked = Instant::now();
+        let Ok(replies) = self
+            .session
+            .liveliness()
+            .get(key.to_string())
+            .timeout(TOKEN_QUERY_TIMEOUT)
+            .wait()
+        else {
+            return false;
+        };
+        let mut found = false;
+        while let Ok(reply) = replies.recv() {
+            found |= reply.result().is_ok();
+        }
+        tracing::debug!(
+            "{key} withdrawn; still declared: {found} (asked in {:.1} ms)",
+            asked.elapsed().as_secs_f64() * 1e3
+        );
+        found
+    }
+
+    /// Tokens that appeared since the last call, in order of arrival.
+    pub fn take_fresh_tokens(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.fresh)
+    }
+
+    /// The present tokens matching `prefix` (e.g. every session claiming a role), first come
+    /// first.
+    pub fn live_under(&self, prefix: &str) -> Vec<String> {
+        self.live_order
+            .iter()
+            .filter(|k| k.starts_with(prefix))
+            .cloned()
+            .collect()
+    }
+
+    /// As [`Link::wait_any`], but also returns (true) as soon as a session claims one of
+    /// `unclaimed` roles: a participant a service has just started for the run, whose first
+    /// Instantiate went out before it was subscribed, is sent it again at once instead of
+    /// after the retry interval.
+    pub fn wait_any_or_claim(
+        &mut self,
+        keys: &[String],
+        unclaimed: &[Role],
+        timeout: Duration,
+    ) -> Result<bool, RuntimeError> {
+        let has = |link: &Link| {
+            keys.iter()
+                .any(|k| link.pending.get(k).is_some_and(|q| !q.is_empty()))
+                || unclaimed.iter().any(|r| !link.claims(*r).is_empty())
+        };
+        match self.wait_until("messages", timeout, |link| Ok(has(link))) {
+            Ok(()) => Ok(true),
+            Err(RuntimeError::Timeout { .. }) => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Waits until liveliness tokens `keys` are all present.
+    pub fn wait_tokens(
+        &mut self,
+        tokens: &[String],
+        what: &str,
+        timeout: Duration,
+    ) -> Result<(), RuntimeError> {
+        let result = self.wait_until(what, timeout, |link| {
+            Ok(tokens.iter().all(|k| link.live.contains(k)))
+        });
+        if let Err(RuntimeError::Timeout { seconds, .. }) = result {
+            let missing: Vec<String> = tokens
+                .iter()
+                .filter(|k| !self.live.contains(*k))
+                .map(|k| keys::role_in(k).map_or(k.clone(), |r| r.name().to_string()))
+                .collect();
+            return Err(RuntimeError::Timeout {
+                what: format!("{what}; missing: {}", missing.join(", ")),
+                seconds,
+            });
+        }
+        result
+    }
+
+    /// From now on, the disappearance of any of these tokens aborts the current wait.
+    pub fn guard(&mut self, keys: &[String]) {
+        self.guarded.extend(keys.iter().cloned());
+    }
+
+    /// Whether a liveliness token is currently present.
+    pub fn is_live(&self, key: &str) -> bool {
+        self.live.contains(key)
+    }
+}
