@@ -70,12 +70,18 @@ pub(super) fn drive<P: FnMut(u64)>(
     let recorded = wire::encode(&plan.recorded(&base).to_message());
     record(&mut sink.recorder, topic::INSTANTIATE, start, &recorded)?;
     link.declare_token(&keys::subscribed(run, Role::Orchestrator))?;
+    let began = Instant::now();
     let (hosts, holders) = instantiate(link, run, &messages, timeout, &mut sink.recorder, start)?;
+    tracing::debug!(
+        "run {run}: every participant Ready after {:?}",
+        began.elapsed()
+    );
     link.guard(&holders);
     let mut refused = Vec::new();
     refuse_claimants(link, run, &holders, &recorded, &mut refused)?;
     start_run(link, run, timeout, &mut sink.recorder, start)?;
     let started = Instant::now();
+    tracing::debug!("run {run}: started after {:?}", began.elapsed());
     link.start_stepping();
     let claimants = Claimants {
         holders: &holders,
@@ -83,6 +89,7 @@ pub(super) fn drive<P: FnMut(u64)>(
         refused: &mut refused,
     };
     collect(link, spec, &subscribed, claimants, sink)?;
+    tracing::debug!("run {run}: last step after {:?}", began.elapsed());
     Ok(Driven {
         hosts,
         stepping_seconds: started.elapsed().as_secs_f64(),

@@ -261,7 +261,9 @@ pub fn run_planned(
             (args, Some((bin_dir.clone(), endpoint, fault.clone())))
         }
     };
+    let opening = std::time::Instant::now();
     let mut link = Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
+    tracing::debug!("run {}: session open in {:?}", args.run, opening.elapsed());
     let children = match &local {
         Some((bin_dir, endpoint, fault)) => Some(Children::participants(
             bin_dir,
@@ -292,7 +294,9 @@ pub fn run_planned(
                     }
                 }
             }
+            let closing = std::time::Instant::now();
             link.close();
+            tracing::debug!("run {}: session closed in {:?}", run_id, closing.elapsed());
             let mut summary = sink.finish()?;
             summary.ignored_messages = driven.ignored;
             summary.refused_participants = driven.refused;
