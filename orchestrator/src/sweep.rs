@@ -131,7 +131,10 @@ pub fn run_cases(
                 };
                 let case = &cases[i];
                 let run = format!("sweep-{stamp}-{i}");
-                let a = runtime::run_args(args, &run);
+                let a = ZenohArgs {
+                    open_before_scouted: true,
+                    ..runtime::run_args(args, &run)
+                };
                 let (speed_kmh, gamma) = (
                     case.scenario.constant_speed_mps().map_or(0.0, |v| v * 3.6),
                     case.scenario.observer.gamma,

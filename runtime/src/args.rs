@@ -51,6 +51,10 @@ pub struct ZenohArgs {
     /// Protocol version to speak (only to test how other versions are refused).
     #[arg(long, hide = true, default_value_t = PROTOCOL_VERSION)]
     pub protocol_version: u32,
+    /// Return from opening the session without waiting for the peers gossip names (the
+    /// orchestrator's session of one run of a sweep: its handshake waits for what it needs).
+    #[arg(skip)]
+    pub open_before_scouted: bool,
 }
 
 impl Default for ZenohArgs {
@@ -67,6 +71,7 @@ impl Default for ZenohArgs {
             kill_self_at_step: None,
             stall_at_step: None,
             protocol_version: PROTOCOL_VERSION,
+            open_before_scouted: false,
         }
     }
 }
@@ -97,6 +102,13 @@ impl ZenohArgs {
                     "scouting/gossip/autoconnect_strategy",
                     "\"greater-zid\"",
                 )?;
+                if self.open_before_scouted {
+                    // Opening returns once the configured endpoints are connected, not after
+                    // the peers gossip names are dialled too (up to scouting/delay, 500 ms):
+                    // next to long-lived services gossip still names the sessions of runs
+                    // that just ended, and a run's session then waited the whole delay.
+                    set(&mut c, "open/return_conditions/connect_scouted", "false")?;
+                }
                 c
             }
         };

@@ -46,10 +46,6 @@ use zenoh::{Session, Wait};
 /// How much longer than the orchestrator a participant waits for a step's input.
 pub const PARTICIPANT_TIMEOUT_MARGIN: Duration = Duration::from_secs(2);
 
-/// How long the liveliness query that confirms a guarded token's withdrawal may take
-/// ([`Link::token_answers`]); within the 2 s in which a lost participant must be named.
-const TOKEN_QUERY_TIMEOUT: Duration = Duration::from_millis(300);
-
 /// Counts of dropped messages, by [`Rejection`] (shared with the session's callbacks).
 pub type RejectCounts = Arc<[AtomicU64; Rejection::COUNT]>;
 
@@ -347,10 +343,6 @@ impl Link {
                         self.live_order.push(key.clone());
                         self.fresh.push(key);
                     }
-                } else if self.guarded.contains(&key) && self.token_answers(&key) {
-                    // A guarded token withdrawn while its session still answers: a route to
-                    // it closed, not the session (peers replacing a duplicate transport). It
-                    // stays, in its place.
                 } else {
                     self.live.remove(&key);
                     self.live_order.retain(|k| *k != key);

@@ -1,13 +1,13 @@
 //! Liveliness: the tokens that say who is up, subscribed and started, and the guard that
 //! turns a guarded token's withdrawal into the loss of its participant.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use protocol::wire::{keys, Role};
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
-use crate::{zerr, Incoming, Link, RuntimeError, TOKEN_QUERY_TIMEOUT};
+use crate::{zerr, Incoming, Link, RuntimeError};
 
 impl Link {
     /// Follows the liveliness tokens under a key expression (including those already present).
@@ -42,31 +42,6 @@ impl Link {
         Ok(())
     }
 
-    /// Whether the liveliness token `key` is still declared somewhere this session can reach:
-    /// a liveliness query, answered from the network's declarations. A session that closed or
-    /// was killed, or whose links are cut, has none.
-    pub(crate) fn token_answers(&self, key: &str) -> bool {
-        let asked = Instant::now();
-        let Ok(replies) = self
-            .session
-            .liveliness()
-            .get(key.to_string())
-            .timeout(TOKEN_QUERY_TIMEOUT)
-            .wait()
-        else {
-            return false;
-        };
-        let mut found = false;
-        while let Ok(reply) = replies.recv() {
-            found |= reply.result().is_ok();
-        }
-        tracing::debug!(
-            "{key} withdrawn; still declared: {found} (asked in {:.1} ms)",
-            asked.elapsed().as_secs_f64() * 1e3
-        );
-        found
-    }
-
     /// Tokens that appeared since the last call, in order of arrival.
     pub fn take_fresh_tokens(&mut self) -> Vec<String> {
         std::mem::take(&mut self.fresh)
@@ -83,19 +58,28 @@ impl Link {
     }
 
     /// As [`Link::wait_any`], but also returns (true) as soon as a session claims one of
-    /// `unclaimed` roles: a participant a service has just started for the run, whose first
-    /// Instantiate went out before it was subscribed, is sent it again at once instead of
-    /// after the retry interval.
+    /// `unclaimed` roles, or a service of one of them appears (when the link watches
+    /// `pac/services/**`): a participant a service has just started for the run, or a service
+    /// the first Instantiate could not reach yet, is sent it again at once instead of after
+    /// the retry interval.
     pub fn wait_any_or_claim(
         &mut self,
         keys: &[String],
         unclaimed: &[Role],
         timeout: Duration,
     ) -> Result<bool, RuntimeError> {
+        let services = |link: &Link, r: &Role| {
+            link.live_under(&format!("pac/services/{}/", r.name()))
+                .len()
+        };
+        let seen: Vec<usize> = unclaimed.iter().map(|r| services(self, r)).collect();
         let has = |link: &Link| {
             keys.iter()
                 .any(|k| link.pending.get(k).is_some_and(|q| !q.is_empty()))
-                || unclaimed.iter().any(|r| !link.claims(*r).is_empty())
+                || unclaimed
+                    .iter()
+                    .zip(&seen)
+                    .any(|(r, n)| !link.claims(*r).is_empty() || services(link, r) > *n)
         };
         match self.wait_until("messages", timeout, |link| Ok(has(link))) {
             Ok(()) => Ok(true),

@@ -116,6 +116,8 @@ fn subscribe(link: &mut Link, run: &str, plan: &Plan) -> Result<Subscribed, Runt
     link.subscribe(&keys::ready_any(run))?;
     link.watch_liveliness(&keys::alive_any(run))?;
     link.watch_liveliness(&keys::subscribed_any(run))?;
+    // The services: one that appears while its role waits is sent the Instantiate at once.
+    link.watch_liveliness("pac/services/**")?;
     // Every key of the run but the per-step `out` keys (a subscription there would bring
     // every step's messages back to the orchestrator): their consumers audit those.
     let audit = link.audit(&[

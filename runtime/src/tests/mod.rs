@@ -82,6 +82,7 @@ fn connection_options_survive_the_trip_through_a_command_line() {
         kill_self_at_step: Some(300),
         stall_at_step: Some((40, 0.5)),
         protocol_version: 99,
+        open_before_scouted: false,
     };
     let mut argv = vec!["plant".to_string()];
     argv.extend(given.to_args());
