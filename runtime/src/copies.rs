@@ -50,12 +50,14 @@ struct Outbox {
 impl Outbox {
     fn put(&self, payload: Vec<u8>) -> Result<(), RuntimeError> {
         let attachment = match &self.keys {
-            Some(keys) => zenoh::bytes::ZBytes::from(wire::encode(&pb::Envelope {
-                protocol_version: self.version,
-                run_id: self.run.clone(),
-                to: String::new(),
-                tags: keys.tag(&self.key, "", &payload),
-            })),
+            Some(keys) => zenoh::bytes::ZBytes::from(crate::tagged_envelope(
+                keys,
+                self.version,
+                &self.run,
+                &self.key,
+                "",
+                &payload,
+            )),
             None => self.attachment.clone(),
         };
         self.session

@@ -321,12 +321,7 @@ impl Link {
         to: &str,
         payload: &[u8],
     ) -> Vec<u8> {
-        wire::encode(&pb::Envelope {
-            protocol_version: self.version,
-            run_id: self.run.clone(),
-            to: to.to_string(),
-            tags: keys.tag(key, to, payload),
-        })
+        tagged_envelope(keys, self.version, &self.run, key, to, payload)
     }
 
     /// Whether this run is secured (its messages tagged and checked).
@@ -641,6 +636,24 @@ impl FailureReporter {
             elsewhere: None,
         });
     }
+}
+
+/// The envelope of a secured run's message on `key`: run, version, `to`, and a tag for each
+/// receiving role (shared by [`Link`], the copies' flusher thread and the step bundles).
+pub(crate) fn tagged_envelope(
+    keys: &tags::MessageKeys,
+    version: u32,
+    run: &str,
+    key: &str,
+    to: &str,
+    payload: &[u8],
+) -> Vec<u8> {
+    wire::encode(&pb::Envelope {
+        protocol_version: version,
+        run_id: run.to_string(),
+        to: to.to_string(),
+        tags: keys.tag(key, to, payload),
+    })
 }
 
 /// This machine's host name (for the Ready message and recordings).

@@ -142,12 +142,7 @@ impl Link {
     ) -> Result<(), RuntimeError> {
         let own_key = keys::output(&self.run, self.role);
         let envelope = match &self.keys {
-            Some(k) => wire::encode(&pb::Envelope {
-                protocol_version: self.version,
-                run_id: self.run.clone(),
-                to: String::new(),
-                tags: k.tag(&own_key, "", &payload),
-            }),
+            Some(k) => self.tagged_envelope(k, &own_key, "", &payload),
             None => Vec::new(),
         };
         let mut items = vec![pb::StepCopy {
