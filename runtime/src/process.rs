@@ -1,5 +1,11 @@
 //! Process-wide settings and exit codes of the binaries.
 
+use tracing_subscriber::filter::{EnvFilter, FilterExt};
+use tracing_subscriber::fmt;
+use tracing_subscriber::layer::{Context, Filter, Layer, SubscriberExt};
+use tracing_subscriber::registry::LookupSpan;
+use tracing_subscriber::util::SubscriberInitExt;
+
 use crate::RuntimeError;
 
 /// Process-wide settings every binary applies first: one Zenoh receive worker (RX defaults to
@@ -9,12 +15,97 @@ pub fn configure_process() {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
         std::env::set_var("ZENOH_RUNTIME", DEFAULT_ZENOH_RUNTIME);
     }
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+    let _ = tracing_subscriber::registry()
+        .with(log_layer(
+            std::io::stderr,
+            EnvFilter::try_from_default_env().ok(),
+        ))
         .try_init();
+}
+
+/// The log layer: `RUST_LOG` as given (`from_env`), or else [`DEFAULT_LOG_FILTER`] without
+/// the known Zenoh churn of [`ChurnFilter`].
+fn log_layer<S, W>(writer: W, from_env: Option<EnvFilter>) -> impl Layer<S>
+where
+    S: tracing::Subscriber + for<'a> LookupSpan<'a>,
+    W: for<'w> fmt::MakeWriter<'w> + 'static,
+{
+    let (filter, quiet) = match from_env {
+        Some(filter) => (filter, ChurnFilter { active: false }),
+        None => (
+            EnvFilter::new(DEFAULT_LOG_FILTER),
+            ChurnFilter { active: true },
+        ),
+    };
+    fmt::layer()
+        .with_writer(writer)
+        .with_filter(filter.and(quiet))
+}
+
+/// Drops, by their text, the Zenoh logs that are routine churn here but share their modules
+/// with logs that are not: a message or declaration naming a key-expression id the receiving
+/// face does not know. Zenoh 1.10 logs it for messages that reach a session closing while
+/// peers still send (eclipse-zenoh/zenoh issue 1050) and for a declaration or message that
+/// overtakes the id's own declaration (issues 2106, 2529); a sweep's per-run sessions open and
+/// close hundreds of times next to running runs: on a loaded 2-core machine 2 of 480 sweep
+/// runs printed one, and CI's soak test (240 runs) met one in 2 of its last 3 runs. What Zenoh drops that way inside a run is not silent: the
+/// run's step timeout, the Ready/Instantiate repeat or the salvage of copies handle it, and a
+/// run that cannot finish fails naming the role.
+struct ChurnFilter {
+    active: bool,
+}
+
+/// Zenoh's module and a piece of the text of each dropped log (1.10.2).
+const CHURN: [(&str, &str); 4] = [
+    // "<face> Route data with unknown scope N!"
+    (
+        "zenoh::net::routing::dispatcher::pubsub",
+        "Route data with unknown scope",
+    ),
+    // "Route query with unknown scope", "Routing reply … for unknown scope": the same lookup.
+    ("zenoh::net::routing::dispatcher::queries", "unknown scope"),
+    // A declaration whose scope is unknown (its fields are the scope and mapping).
+    ("zenoh::net::routing::dispatcher::face", "Unknown wire expr"),
+    // The empty key expression such a lookup leaves: "Invalid Key Expr ``: empty chunks …".
+    (
+        "zenoh::net::routing::dispatcher::tables",
+        "Invalid Key Expr ``",
+    ),
+];
+
+impl<S> Filter<S> for ChurnFilter {
+    fn enabled(&self, _: &tracing::Metadata<'_>, _: &Context<'_, S>) -> bool {
+        true
+    }
+
+    fn event_enabled(&self, event: &tracing::Event<'_>, _: &Context<'_, S>) -> bool {
+        if !self.active {
+            return true;
+        }
+        let target = event.metadata().target();
+        CHURN
+            .iter()
+            .filter(|(module, _)| *module == target)
+            .all(|(_, text)| {
+                let mut message = MessageContains { text, found: false };
+                event.record(&mut message);
+                !message.found
+            })
+    }
+}
+
+/// Whether an event's `message` field contains `text`.
+struct MessageContains {
+    text: &'static str,
+    found: bool,
+}
+
+impl tracing::field::Visit for MessageContains {
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        if field.name() == "message" {
+            self.found = format!("{value:?}").contains(self.text);
+        }
+    }
 }
 
 /// The Zenoh runtime threads used unless `ZENOH_RUNTIME` is set.
@@ -57,7 +148,10 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
 /// - a departed peer's key-expression id reused by its successor ("Resource 7 remapped",
 ///   `routing::dispatcher::resource`);
 /// - the admin space's link event for a transport that closed before the event was handled
-///   ("Unable to find transport for link event", `api::admin`; its errors stay visible).
+///   ("Unable to find transport for link event", `api::admin`; its errors stay visible);
+/// - a message or declaration naming a key-expression id the receiving face does not know
+///   ("Route data with unknown scope", "Unknown wire expr", …), dropped by their text in
+///   [`ChurnFilter`]: the other logs of those modules stay visible.
 ///
 /// A participant's real failure reaches the user as an error of this program naming the role
 /// and step (a lost liveliness token, a step timeout), not through these logs; `RUST_LOG`
@@ -76,5 +170,85 @@ pub fn finish(role: &str, result: Result<(), RuntimeError>) -> std::process::Exi
             eprintln!("{role}: {e}");
             std::process::ExitCode::from(exit_code(&e))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    /// A log writer into memory.
+    #[derive(Clone, Default)]
+    struct Captured(Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Captured {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::ErrorKind::Other)?
+                .extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// What the layer writes for Zenoh's churn error and for one of its neighbours.
+    fn logged(from_env: Option<EnvFilter>) -> String {
+        let out = Captured::default();
+        let writer = out.clone();
+        let subscriber =
+            tracing_subscriber::registry().with(log_layer(move || writer.clone(), from_env));
+        tracing::subscriber::with_default(subscriber, || {
+            tracing::error!(
+                target: "zenoh::net::routing::dispatcher::pubsub",
+                "{} Route data with unknown scope {}!",
+                "north/56277981:24",
+                1
+            );
+            tracing::error!(
+                target: "zenoh::net::routing::dispatcher::pubsub",
+                "Error treating timestamp for received Data (late). Replace timestamp"
+            );
+            tracing::error!(
+                target: "zenoh::net::routing::dispatcher::face",
+                scope = 8,
+                "Unknown wire expr"
+            );
+            tracing::warn!(
+                target: "zenoh::net::routing::dispatcher::tables",
+                "Invalid KE reached the system: {}",
+                "Invalid Key Expr ``: empty chunks are forbidden"
+            );
+            tracing::warn!(
+                target: "zenoh::net::routing::dispatcher::tables",
+                "Invalid KE reached the system: {}",
+                "Invalid Key Expr `a//b`"
+            );
+            tracing::warn!(target: "zenoh::net::runtime::orchestrator", "Unable to connect");
+        });
+        let bytes = out.0.lock().map(|b| b.clone()).unwrap_or_default();
+        String::from_utf8_lossy(&bytes).into_owned()
+    }
+
+    #[test]
+    fn the_default_filter_drops_only_the_unknown_scope_churn() {
+        let text = logged(None);
+        assert!(!text.contains("unknown scope"), "{text}");
+        assert!(!text.contains("Unknown wire expr"), "{text}");
+        assert!(!text.contains("Invalid Key Expr ``"), "{text}");
+        assert!(text.contains("Error treating timestamp"), "{text}");
+        assert!(text.contains("Invalid Key Expr `a//b`"), "{text}");
+        assert!(!text.contains("Unable to connect"), "{text}");
+    }
+
+    #[test]
+    fn rust_log_shows_the_churn_again() {
+        let text = logged(Some(EnvFilter::new("warn")));
+        assert!(text.contains("Route data with unknown scope 1!"), "{text}");
+        assert!(text.contains("Unknown wire expr"), "{text}");
+        assert!(text.contains("Unable to connect"), "{text}");
     }
 }
