@@ -233,6 +233,11 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
         ],
     );
     assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("| fe-active-300kmh | 300 km/h | 12–20 |"),
+        "{}",
+        text(&out)
+    );
     let rows: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(dir.path().join("rows.json")).unwrap()).unwrap();
     let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
@@ -257,6 +262,33 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
         for (m, b) in [(c, &row["controlled_bands"]), (p, &row["passive_bands"])] {
             let split = f(b, "std_below_split").hypot(f(b, "std_from_split"));
             assert!((split / f(m, "std") - 1.0).abs() < 0.1, "{row}");
+        }
+        // The DFT bands share the variance out exactly (Parseval), for both runs.
+        let reach = row["reach"].as_array().unwrap();
+        for (m, key) in [(c, "controlled_std"), (p, "passive_std")] {
+            let split = reach.iter().map(|b| f(b, key).powi(2)).sum::<f64>().sqrt();
+            assert!((split / f(m, "std") - 1.0).abs() < 1e-9, "{key}: {row}");
+        }
+        // On the FE line, the actuator's reach over the contact force falls with frequency,
+        // and what lies from 12 Hz needs more command to cancel than the range holds (what the
+        // README says limits the design); off the FE line there is no gain to state.
+        let gains: Vec<Option<f64>> = reach
+            .iter()
+            .map(|b| b["force_per_command"].as_f64())
+            .collect();
+        if row["fidelity"]
+            .as_str()
+            .unwrap()
+            .starts_with("finite element")
+        {
+            let g: Vec<f64> = gains.iter().map(|g| g.unwrap()).collect();
+            assert!(g[1] > g[2] && g[2] > g[3] && g[3] > g[4], "{row}");
+            let headroom = f(row, "headroom");
+            for b in &reach[3..] {
+                assert!(f(b, "command_to_cancel") > 3.0 * headroom, "{row}");
+            }
+        } else {
+            assert!(gains.iter().all(Option::is_none), "{row}");
         }
         // The figure: a PNG of the declared size, one per scenario.
         let name = row["scenario"].as_str().unwrap();

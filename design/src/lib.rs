@@ -5,6 +5,7 @@ pub mod catenary_aware;
 pub mod controller;
 mod linalg;
 pub mod observer;
+pub mod reach;
 pub mod receptance;
 pub mod report;
 pub mod sampled;

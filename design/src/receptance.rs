@@ -63,25 +63,10 @@ pub fn against_fe(
     scenario: &protocol::Scenario,
     wire: &WireModel,
 ) -> Result<Vec<BandLevel>, DesignError> {
-    let scenario_error = |message: String| DesignError::Scenario { message };
-    let params = plant_model::fe::params(scenario).map_err(scenario_error)?;
-    let model = catenary_fe::CatenaryModel::build(&params)
-        .map_err(|e| scenario_error(format!("catenary.fe: {e}")))?;
-    let g = &params.geometry;
-    let start = (g.evaluated_spans[0] - 1) as f64 * g.span_length;
-    let force = scenario.controller.target_force;
     let mut freqs = vec![0.0];
-    for (lo, hi) in BANDS {
-        let r = (hi / lo).ln() / POINTS_PER_BAND as f64;
-        freqs.extend((0..POINTS_PER_BAND).map(|i| lo * ((i as f64 + 0.5) * r).exp()));
-    }
+    freqs.extend(band_frequencies(&BANDS));
     let mut levels = Vec::new();
-    for fraction in [0.0, 0.25, 0.5] {
-        let x = start + fraction * g.span_length;
-        let d = catenary_fe::receptance::point_dynamic_stiffness(&model, x, force, &freqs)
-            .map_err(|e| {
-                scenario_error(format!("catenary.fe: the dynamic stiffness at {x} m: {e}"))
-            })?;
+    for (x, d) in at_three_positions(scenario, &freqs)? {
         let k = d[0].re;
         for (b, (lo, hi)) in BANDS.iter().enumerate() {
             let band = 1 + b * POINTS_PER_BAND..1 + (b + 1) * POINTS_PER_BAND;
@@ -102,6 +87,43 @@ pub fn against_fe(
         }
     }
     Ok(levels)
+}
+
+/// [`POINTS_PER_BAND`] log-spaced frequencies (Hz) in each band, band after band.
+pub(crate) fn band_frequencies(bands: &[(f64, f64)]) -> Vec<f64> {
+    let mut freqs = Vec::new();
+    for (lo, hi) in bands {
+        let r = (hi / lo).ln() / POINTS_PER_BAND as f64;
+        freqs.extend((0..POINTS_PER_BAND).map(|i| lo * ((i as f64 + 0.5) * r).exp()));
+    }
+    freqs
+}
+
+/// The FE line's driving-point dynamic stiffness at `freqs` (Hz), linearised under the static
+/// uplift, at the support, quarter span and mid-span of the scenario's first evaluated span:
+/// (position m, D per frequency).
+pub(crate) fn at_three_positions(
+    scenario: &protocol::Scenario,
+    freqs: &[f64],
+) -> Result<Vec<(f64, Vec<Complex<f64>>)>, DesignError> {
+    let scenario_error = |message: String| DesignError::Scenario { message };
+    let params = plant_model::fe::params(scenario).map_err(scenario_error)?;
+    let model = catenary_fe::CatenaryModel::build(&params)
+        .map_err(|e| scenario_error(format!("catenary.fe: {e}")))?;
+    let g = &params.geometry;
+    let start = (g.evaluated_spans[0] - 1) as f64 * g.span_length;
+    let force = scenario.controller.target_force;
+    [0.0, 0.25, 0.5]
+        .iter()
+        .map(|fraction| {
+            let x = start + fraction * g.span_length;
+            catenary_fe::receptance::point_dynamic_stiffness(&model, x, force, freqs)
+                .map(|d| (x, d))
+                .map_err(|e| {
+                    scenario_error(format!("catenary.fe: the dynamic stiffness at {x} m: {e}"))
+                })
+        })
+        .collect()
 }
 
 /// The levels as the design report prints them: one line per position, FE/reduced per octave.

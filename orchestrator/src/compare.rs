@@ -32,6 +32,13 @@ pub struct CompareRow {
     /// SPLIT_HZ, and the rest), N, over the window.
     pub controlled_bands: Bands,
     pub passive_bands: Bands,
+    /// What the actuator can reach, band by band ([`design::reach::BANDS`]): σ of both runs'
+    /// contact force in the band (DFT of the window) and, on the FE line, the command that
+    /// would cancel the controlled run's rest.
+    pub reach: Vec<BandReach>,
+    /// How far the actuator's force range reaches from the static uplift, the smaller side, N
+    /// (None: an ideal actuator).
+    pub headroom: Option<f64>,
     /// The evaluation window's samples, for the figure.
     #[serde(skip)]
     pub traces: Traces,
@@ -42,6 +49,23 @@ pub struct CompareRow {
 pub struct Bands {
     pub std_below_split: f64,
     pub std_from_split: f64,
+}
+
+/// One band of [`CompareRow::reach`].
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct BandReach {
+    pub from_hz: f64,
+    /// Upper edge, Hz (the last band goes on to the Nyquist frequency).
+    pub to_hz: f64,
+    /// σ of the contact force in the band (DFT of the evaluation window), N.
+    pub passive_std: f64,
+    pub controlled_std: f64,
+    /// |F/u| over the band on the FE line at rest ([`design::reach::on_fe`]); None off the FE
+    /// line.
+    pub force_per_command: Option<f64>,
+    /// controlled_std / force_per_command: the command (rms, N) that would cancel what the
+    /// controlled run leaves in the band.
+    pub command_to_cancel: Option<f64>,
 }
 
 /// Position and contact force of both runs over the evaluation window.
@@ -66,6 +90,8 @@ struct Evaluated {
     summary: Summary,
     std_20hz: f64,
     bands: Bands,
+    /// σ per band of [`design::reach::BANDS`] (DFT of the window), N.
+    spectrum: Vec<f64>,
     s: Vec<f64>,
     y: Vec<f64>,
 }
@@ -103,9 +129,19 @@ fn summary(prepared: &Prepared, passive: bool) -> Result<Evaluated, Orchestrator
             std_below_split: std_of(&below[first..]),
             std_from_split: std_of(&from[first..]),
         },
+        spectrum: crate::spectrum::band_std(&y[first..], fs, &spectrum_bands(fs)),
         s: position.split_off(first),
         y: y.split_off(first),
     })
+}
+
+/// [`design::reach::BANDS`], the last one on to the Nyquist frequency fs/2 (included).
+fn spectrum_bands(fs: f64) -> Vec<(f64, f64)> {
+    let mut bands = design::reach::BANDS.to_vec();
+    if let Some(last) = bands.last_mut() {
+        last.1 = 0.5 * fs * (1.0 + 1e-9);
+    }
+    bands
 }
 
 /// Population standard deviation (NaN when empty).
@@ -207,6 +243,37 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
     };
     let controlled = summary(prepared, false)?;
     let passive = summary(prepared, true)?;
+    let gains = match s.catenary.model {
+        CatenaryModel::FiniteElement => {
+            Some(
+                design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {
+                    scenario: path.to_path_buf(),
+                    source: Box::new(source),
+                })?,
+            )
+        }
+        _ => None,
+    };
+    let reach = spectrum_bands(1.0 / s.simulation.step)
+        .iter()
+        .enumerate()
+        .map(|(b, (from_hz, to_hz))| {
+            let gain = gains.as_ref().map(|g| g[b].force_per_command);
+            let controlled_std = controlled.spectrum[b];
+            BandReach {
+                from_hz: *from_hz,
+                to_hz: *to_hz,
+                passive_std: passive.spectrum[b],
+                controlled_std,
+                force_per_command: gain,
+                command_to_cancel: gain.map(|g| controlled_std / g),
+            }
+        })
+        .collect();
+    let headroom = s.actuator.as_ref().map(|a| {
+        let fs = s.controller.target_force;
+        (fs - a.force_min).min(a.force_max - fs)
+    });
     Ok(CompareRow {
         scenario: crate::scenario_name(path),
         fidelity: format!("{model}, {contact}"),
@@ -215,6 +282,8 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
         passive_std_20hz: passive.std_20hz,
         controlled_bands: controlled.bands,
         passive_bands: passive.bands,
+        reach,
+        headroom,
         traces: Traces {
             s: controlled.s,
             controlled: controlled.y,
@@ -253,6 +322,41 @@ pub fn table(rows: &[CompareRow]) -> String {
                 m.min,
                 m.contact_loss_percent,
                 m.actuation_deviation_max,
+            ));
+        }
+    }
+    s
+}
+
+/// The FE rows' reach, band by band, as a Markdown table (empty without FE rows).
+pub fn reach_table(rows: &[CompareRow]) -> String {
+    let fe: Vec<&CompareRow> = rows
+        .iter()
+        .filter(|r| r.reach.iter().any(|b| b.force_per_command.is_some()))
+        .collect();
+    if fe.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\nWhat the actuator reaches (σ per band: DFT of the window; |F/u|: command to contact \
+         force on the FE line at rest, with the actuator's lag; the command, rms, that would \
+         cancel what the controlled run leaves in the band):\n\n\
+         | scenario | speed | band (Hz) | σ passive → controlled (N) | \\|F/u\\| | command to cancel, rms (N) | headroom (N) |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for r in fe {
+        let headroom = r
+            .headroom
+            .map_or("ideal".to_string(), |h| format!("±{h:.0}"));
+        for b in &r.reach {
+            let band = format!("{}–{:.0}", b.from_hz, b.to_hz);
+            let (gain, command) = match (b.force_per_command, b.command_to_cancel) {
+                (Some(g), Some(c)) => (format!("{g:.3}"), format!("{c:.0}")),
+                _ => ("—".to_string(), "—".to_string()),
+            };
+            s.push_str(&format!(
+                "| {} | {} | {band} | {:.1} → {:.1} | {gain} | {command} | {headroom} |\n",
+                r.scenario, r.speed, b.passive_std, b.controlled_std,
             ));
         }
     }

@@ -18,6 +18,7 @@ pub mod sampled;
 pub mod scene;
 pub mod sink;
 pub mod socket_ring;
+pub mod spectrum;
 pub mod structure;
 pub mod summary;
 pub mod sweep;

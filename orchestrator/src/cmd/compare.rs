@@ -36,6 +36,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         .map_err(|message| OrchestratorError::Usage { message })?;
     let rows = orchestrator::compare::compare(&paths, speeds.as_deref())?;
     print!("{}", orchestrator::compare::table(&rows));
+    print!("{}", orchestrator::compare::reach_table(&rows));
     write_json(json.as_deref(), &rows)?;
     if let Some(dir) = plot {
         for row in &rows {

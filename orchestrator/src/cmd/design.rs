@@ -31,6 +31,13 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
             print!("{}", design::receptance::to_text(&robust.wire, &levels));
         }
     }
+    if loaded.catenary.model == protocol::scenario::CatenaryModel::FiniteElement {
+        let gains = design::reach::on_fe(&loaded).map_err(|source| OrchestratorError::Design {
+            scenario: scenario.clone(),
+            source: Box::new(source),
+        })?;
+        print!("{}", design::reach::to_text(&gains));
+    }
     let prepared = orchestrator::Prepared::solved(&scenario, loaded, solved);
     let certificate = orchestrator::sampled::certificate(
         &prepared.path,
