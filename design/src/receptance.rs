@@ -99,13 +99,15 @@ pub(crate) fn band_frequencies(bands: &[(f64, f64)]) -> Vec<f64> {
     freqs
 }
 
+/// A position along the line (m) and the dynamic stiffness there at each frequency (N/m).
+pub(crate) type PointStiffness = (f64, Vec<Complex<f64>>);
+
 /// The FE line's driving-point dynamic stiffness at `freqs` (Hz), linearised under the static
-/// uplift, at the support, quarter span and mid-span of the scenario's first evaluated span:
-/// (position m, D per frequency).
+/// uplift, at the support, quarter span and mid-span of the scenario's first evaluated span.
 pub(crate) fn at_three_positions(
     scenario: &protocol::Scenario,
     freqs: &[f64],
-) -> Result<Vec<(f64, Vec<Complex<f64>>)>, DesignError> {
+) -> Result<Vec<PointStiffness>, DesignError> {
     let scenario_error = |message: String| DesignError::Scenario { message };
     let params = plant_model::fe::params(scenario).map_err(scenario_error)?;
     let model = catenary_fe::CatenaryModel::build(&params)
