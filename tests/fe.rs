@@ -283,10 +283,14 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
         {
             let g: Vec<f64> = gains.iter().map(|g| g.unwrap()).collect();
             assert!(g[1] > g[2] && g[2] > g[3] && g[3] > g[4], "{row}");
-            let headroom = f(row, "headroom");
+            let range = row["range"].as_array().unwrap();
+            let largest = range[0].as_f64().unwrap().max(range[1].as_f64().unwrap());
             for b in &reach[3..] {
-                assert!(f(b, "command_to_cancel") > 3.0 * headroom, "{row}");
+                assert!(f(b, "command_to_cancel") > 3.0 * largest, "{row}");
             }
+            // The floor lies below what this design leaves, and above nothing.
+            let floor = f(row, "floor");
+            assert!(floor > 0.0 && floor < f(c, "std"), "{row}");
         } else {
             assert!(gains.iter().all(Option::is_none), "{row}");
         }

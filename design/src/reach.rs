@@ -40,6 +40,8 @@ pub struct BandGain {
     /// Geometric mean of |F/u| over the band and the three positions (support, quarter span,
     /// mid-span of the first evaluated span), N/N.
     pub force_per_command: f64,
+    /// The largest |F/u| in the band at those positions, N/N (for bounds).
+    pub max_force_per_command: f64,
 }
 
 /// F/u at ω (rad/s) on a wire of dynamic stiffness `d`, with the actuator's time constant `tau`
@@ -65,19 +67,20 @@ pub fn on_fe(scenario: &protocol::Scenario) -> Result<Vec<BandGain>, DesignError
         .enumerate()
         .map(|(b, (lo, hi))| {
             let band = b * POINTS_PER_BAND..(b + 1) * POINTS_PER_BAND;
-            let mut log_sum = 0.0;
+            let (mut log_sum, mut max) = (0.0, 0.0f64);
             for (_, d) in &lines {
                 for (f, d) in freqs[band.clone()].iter().zip(&d[band.clone()]) {
                     let w = 2.0 * std::f64::consts::PI * f;
-                    log_sum += force_per_command(&scenario.pantograph, tau, *d, w)
-                        .norm()
-                        .ln();
+                    let gain = force_per_command(&scenario.pantograph, tau, *d, w).norm();
+                    log_sum += gain.ln();
+                    max = max.max(gain);
                 }
             }
             BandGain {
                 from_hz: *lo,
                 to_hz: *hi,
                 force_per_command: (log_sum / (lines.len() * POINTS_PER_BAND) as f64).exp(),
+                max_force_per_command: max,
             }
         })
         .collect())
@@ -92,12 +95,48 @@ pub fn to_text(gains: &[BandGain]) -> String {
     );
     for g in gains {
         s.push_str(&format!(
-            " {}-{} Hz {:.3}",
-            g.from_hz, g.to_hz, g.force_per_command
+            " {}-{} Hz {:.3} (max {:.3})",
+            g.from_hz, g.to_hz, g.force_per_command, g.max_force_per_command
         ));
     }
     s.push('\n');
     s
+}
+
+/// The smallest σ (N) that a command of at most `budget` N rms can leave of a contact force
+/// whose σ per band is `passive` (the passive run's, N), by superposition on the linearised
+/// loop: a command u_b (rms) in band b moves the force there by at most g_b·u_b (`gains`, one
+/// per band), so σ_b ≥ σ_b,passive − g_b·u_b, with Σ u_b² ≤ budget². The best split of the
+/// budget over the bands (u_b = g_b·σ_b / (g_b² + μ), μ found by bisection) leaves
+/// σ_b·μ/(g_b² + μ) in each.
+pub fn floor(passive: &[f64], gains: &[f64], budget: f64) -> f64 {
+    let split = |mu: f64| -> (f64, f64) {
+        let (mut spent, mut left) = (0.0, 0.0);
+        for (s, &g) in passive.iter().zip(gains) {
+            let u = if mu == 0.0 {
+                s / g
+            } else {
+                g * s / (g * g + mu)
+            };
+            spent += u * u;
+            left += (s * mu / (g * g + mu)).powi(2);
+        }
+        (spent, left.sqrt())
+    };
+    if split(0.0).0 <= budget * budget {
+        return 0.0;
+    }
+    // The budget falls as μ grows: bisect (in log μ) for Σ u_b² = budget².
+    let (mut lo, mut hi) = (1e-12f64, 1e12f64);
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if split(mid).0 > budget * budget {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    split(hi).1
 }
 
 #[cfg(test)]
@@ -113,6 +152,22 @@ mod tests {
             b2: 30.0,
             initial_state: [0.0; 4],
         }
+    }
+
+    #[test]
+    fn the_floor_spends_the_command_where_it_buys_most() {
+        // One band: the whole budget there, σ − g·budget left (or nothing).
+        assert!((floor(&[30.0], &[0.1], 100.0) - 20.0).abs() < 1e-6);
+        assert_eq!(floor(&[30.0], &[1.0], 100.0), 0.0);
+        // Two bands, one cheap: cancelling 10 N at gain 1 costs 10 N rms; the rest,
+        // √(100² − 10²) ≈ 99.5 N rms at gain 0.01, buys ≈ 1 N of 40 N. The optimum splits the
+        // budget a little differently, within a millinewton of that.
+        let f = floor(&[10.0, 40.0], &[1.0, 0.01], 100.0);
+        assert!(f < 40.0 - 0.99 && f > 40.0 - 1.0 - 1e-3, "{f}");
+        // More budget never leaves more.
+        let less = floor(&[10.0, 40.0], &[0.5, 0.05], 50.0);
+        let more = floor(&[10.0, 40.0], &[0.5, 0.05], 200.0);
+        assert!(more < less, "{more} vs {less}");
     }
 
     #[test]

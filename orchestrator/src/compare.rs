@@ -36,9 +36,18 @@ pub struct CompareRow {
     /// contact force in the band (DFT of the window) and, on the FE line, the command that
     /// would cancel the controlled run's rest.
     pub reach: Vec<BandReach>,
-    /// How far the actuator's force range reaches from the static uplift, the smaller side, N
-    /// (None: an ideal actuator).
-    pub headroom: Option<f64>,
+    /// How far the actuator's force range reaches below and above the static uplift, N (None:
+    /// an ideal actuator).
+    pub range: Option<[f64; 2]>,
+    /// On the FE line with a declared actuator, the smallest σ (N) a command within the range
+    /// could leave of the passive run's force, by superposition per band
+    /// ([`design::reach::floor`]). A bound: each band's largest gain at rest (a standing-wave
+    /// peak) and a budget of the range's larger side as rms.
+    pub floor: Option<f64>,
+    /// The same with each band's typical gain (the geometric mean: a moving contact crosses the
+    /// standing waves rather than dwelling on a peak) and the smaller side as rms budget (a
+    /// zero-mean command that swings further saturates): an estimate, not a bound.
+    pub typical_floor: Option<f64>,
     /// The evaluation window's samples, for the figure.
     #[serde(skip)]
     pub traces: Traces,
@@ -270,10 +279,25 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
             }
         })
         .collect();
-    let headroom = s.actuator.as_ref().map(|a| {
+    let range = s.actuator.as_ref().map(|a| {
         let fs = s.controller.target_force;
-        (fs - a.force_min).min(a.force_max - fs)
+        [fs - a.force_min, a.force_max - fs]
     });
+    let (floor, typical_floor) = match (&gains, range) {
+        (Some(g), Some([below, above])) => {
+            let (max, typical): (Vec<f64>, Vec<f64>) = g
+                .iter()
+                .map(|b| (b.max_force_per_command, b.force_per_command))
+                .unzip();
+            let floor =
+                |gains: &[f64], budget| design::reach::floor(&passive.spectrum, gains, budget);
+            (
+                Some(floor(&max, below.max(above))),
+                Some(floor(&typical, below.min(above))),
+            )
+        }
+        _ => (None, None),
+    };
     Ok(CompareRow {
         scenario: crate::scenario_name(path),
         fidelity: format!("{model}, {contact}"),
@@ -283,7 +307,9 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
         controlled_bands: controlled.bands,
         passive_bands: passive.bands,
         reach,
-        headroom,
+        range,
+        floor,
+        typical_floor,
         traces: Traces {
             s: controlled.s,
             controlled: controlled.y,
@@ -338,27 +364,48 @@ pub fn reach_table(rows: &[CompareRow]) -> String {
         return String::new();
     }
     let mut s = String::from(
-        "\nWhat the actuator reaches (σ per band: DFT of the window; |F/u|: command to contact \
-         force on the FE line at rest, with the actuator's lag; the command, rms, that would \
-         cancel what the controlled run leaves in the band):\n\n\
-         | scenario | speed | band (Hz) | σ passive → controlled (N) | \\|F/u\\| | command to cancel, rms (N) | headroom (N) |\n\
-         |---|---|---|---|---|---|---|\n",
+        "\nWhat the actuator reaches, band by band (σ: DFT of the window; |F/u|: command to \
+         contact force on the FE line at rest, with the actuator's lag; the command, rms, that \
+         would cancel what the controlled run leaves in the band):\n\n\
+         | scenario | speed | band (Hz) | σ passive → controlled (N) | \\|F/u\\| | command to cancel, rms (N) |\n\
+         |---|---|---|---|---|---|\n",
     );
-    for r in fe {
-        let headroom = r
-            .headroom
-            .map_or("ideal".to_string(), |h| format!("±{h:.0}"));
+    for r in &fe {
         for b in &r.reach {
-            let band = format!("{}–{:.0}", b.from_hz, b.to_hz);
             let (gain, command) = match (b.force_per_command, b.command_to_cancel) {
                 (Some(g), Some(c)) => (format!("{g:.3}"), format!("{c:.0}")),
                 _ => ("—".to_string(), "—".to_string()),
             };
             s.push_str(&format!(
-                "| {} | {} | {band} | {:.1} → {:.1} | {gain} | {command} | {headroom} |\n",
-                r.scenario, r.speed, b.passive_std, b.controlled_std,
+                "| {} | {} | {}–{:.0} | {:.1} → {:.1} | {gain} | {command} |\n",
+                r.scenario, r.speed, b.from_hz, b.to_hz, b.passive_std, b.controlled_std,
             ));
         }
+    }
+    s.push_str(
+        "\nThe smallest σ a command within the actuator's range could leave of the passive \
+         force, by superposition per band: bounded with each band's largest gain at rest and \
+         the range's larger side as rms, estimated with its typical gain and the smaller side \
+         (× passive σ):\n\n\
+         | scenario | speed | range about Fs (N) | σ passive → controlled (N) | floor: bound | floor: estimate |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for r in fe {
+        let range = r
+            .range
+            .map_or("ideal".to_string(), |[b, a]| format!("−{b:.0} / +{a:.0}"));
+        let ratio =
+            |f: Option<f64>| f.map_or("—".to_string(), |f| format!("{:.2}", f / r.passive.std));
+        s.push_str(&format!(
+            "| {} | {} | {range} | {:.2} → {:.2} ({:.2}×) | {} | {} |\n",
+            r.scenario,
+            r.speed,
+            r.passive.std,
+            r.controlled.std,
+            r.controlled.std / r.passive.std,
+            ratio(r.floor),
+            ratio(r.typical_floor),
+        ));
     }
     s
 }
