@@ -195,8 +195,11 @@ pub struct FullBenchReport {
     pub ratio_to_socket_ring: f64,
     /// Distributed steps/s with every message recorded to MCAP.
     pub distributed_recorded_steps_per_s: f64,
-    /// 1 − recorded / unrecorded distributed rate.
+    /// 1 − recorded / unrecorded distributed rate: the median over the pairs (each pair one
+    /// run of each, back to back).
     pub recording_overhead: f64,
+    /// That overhead in each pair, in order.
+    pub recording_overhead_pairs: Vec<f64>,
     pub design_ms: f64,
     pub distributed_steps: u64,
     pub repetitions: usize,

@@ -68,16 +68,28 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     let reps = repetitions.clamp(1, 5);
     let (mut sockets, mut rings, mut runs, mut recorded) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..reps {
+    for rep in 0..reps {
         sockets.push(orchestrator::socket_ring::measure(
             &exe,
             orchestrator::socket_ring::ROUNDS,
             60.0,
         )?);
         rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0)?);
-        runs.push(bench::distributed(&long, 60.0, false)?);
-        recorded.push(bench::distributed(&long, 60.0, true)?);
+        // A pair, its order alternating so that a machine speeding up or slowing down within
+        // the pair does not always favour the same side.
+        if rep % 2 == 0 {
+            runs.push(bench::distributed(&long, 60.0, false)?);
+            recorded.push(bench::distributed(&long, 60.0, true)?);
+        } else {
+            recorded.push(bench::distributed(&long, 60.0, true)?);
+            runs.push(bench::distributed(&long, 60.0, false)?);
+        }
     }
+    let overheads: Vec<f64> = runs
+        .iter()
+        .zip(&recorded)
+        .map(|(plain, rec)| 1.0 - rec / plain)
+        .collect();
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -93,7 +105,8 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         ratio: dist / ring,
         ratio_to_socket_ring: dist / socket,
         distributed_recorded_steps_per_s: rec,
-        recording_overhead: 1.0 - rec / dist,
+        recording_overhead: median(overheads.clone()),
+        recording_overhead_pairs: overheads,
         design_ms: report.design_ms,
         distributed_steps: long.scenario.steps(),
         repetitions: reps,
@@ -122,7 +135,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         full.ratio_to_socket_ring
     );
     println!(
-        "  recorded     {:>12.0} steps/s   (overhead {:.3}; target <= 0.05)",
+        "  recorded     {:>12.0} steps/s   (overhead {:.3}, median of {reps} pairs; target <= 0.05)",
         full.distributed_recorded_steps_per_s, full.recording_overhead
     );
     write_json(json.as_deref(), &full)?;
