@@ -17,7 +17,7 @@ use nalgebra::Complex;
 use protocol::scenario::PantographConfig;
 use serde::Serialize;
 
-use crate::receptance::{at_three_positions, band_frequencies, POINTS_PER_BAND};
+use crate::receptance::{at_three_positions, band_frequencies, log_mean, POINTS_PER_BAND};
 use crate::DesignError;
 
 /// The bands, Hz: the span passing and its first harmonic (to 2 Hz at 250–300 km/h), the
@@ -67,20 +67,19 @@ pub fn on_fe(scenario: &protocol::Scenario) -> Result<Vec<BandGain>, DesignError
         .enumerate()
         .map(|(b, (lo, hi))| {
             let band = b * POINTS_PER_BAND..(b + 1) * POINTS_PER_BAND;
-            let (mut log_sum, mut max) = (0.0, 0.0f64);
-            for (_, d) in &lines {
-                for (f, d) in freqs[band.clone()].iter().zip(&d[band.clone()]) {
+            let gains: Vec<f64> = lines
+                .iter()
+                .flat_map(|(_, d)| freqs[band.clone()].iter().zip(&d[band.clone()]))
+                .map(|(f, d)| {
                     let w = 2.0 * std::f64::consts::PI * f;
-                    let gain = force_per_command(&scenario.pantograph, tau, *d, w).norm();
-                    log_sum += gain.ln();
-                    max = max.max(gain);
-                }
-            }
+                    force_per_command(&scenario.pantograph, tau, *d, w).norm()
+                })
+                .collect();
             BandGain {
                 from_hz: *lo,
                 to_hz: *hi,
-                force_per_command: (log_sum / (lines.len() * POINTS_PER_BAND) as f64).exp(),
-                max_force_per_command: max,
+                force_per_command: log_mean(gains.iter().copied()),
+                max_force_per_command: gains.iter().copied().fold(0.0, f64::max),
             }
         })
         .collect())

@@ -70,11 +70,8 @@ pub fn against_fe(
         let k = d[0].re;
         for (b, (lo, hi)) in BANDS.iter().enumerate() {
             let band = 1 + b * POINTS_PER_BAND..1 + (b + 1) * POINTS_PER_BAND;
-            let log_mean = |v: &mut dyn Iterator<Item = f64>| {
-                (v.map(f64::ln).sum::<f64>() / POINTS_PER_BAND as f64).exp()
-            };
-            let fe = log_mean(&mut d[band.clone()].iter().map(|d| d.norm()));
-            let reduced = log_mean(&mut freqs[band].iter().map(|f| {
+            let fe = log_mean(d[band.clone()].iter().map(|d| d.norm()));
+            let reduced = log_mean(freqs[band].iter().map(|f| {
                 reduced_dynamic_stiffness(wire, k, 2.0 * std::f64::consts::PI * f).norm()
             }));
             levels.push(BandLevel {
@@ -87,6 +84,12 @@ pub fn against_fe(
         }
     }
     Ok(levels)
+}
+
+/// The geometric mean of positive values (the level of a quantity that swings by decades).
+pub(crate) fn log_mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(sum, n), v| (sum + v.ln(), n + 1));
+    (sum / n as f64).exp()
 }
 
 /// [`POINTS_PER_BAND`] log-spaced frequencies (Hz) in each band, band after band.

@@ -252,52 +252,12 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
     };
     let controlled = summary(prepared, false)?;
     let passive = summary(prepared, true)?;
-    let gains = match s.catenary.model {
-        CatenaryModel::FiniteElement => {
-            Some(
-                design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {
-                    scenario: path.to_path_buf(),
-                    source: Box::new(source),
-                })?,
-            )
-        }
-        _ => None,
-    };
-    let reach = spectrum_bands(1.0 / s.simulation.step)
-        .iter()
-        .enumerate()
-        .map(|(b, (from_hz, to_hz))| {
-            let gain = gains.as_ref().map(|g| g[b].force_per_command);
-            let controlled_std = controlled.spectrum[b];
-            BandReach {
-                from_hz: *from_hz,
-                to_hz: *to_hz,
-                passive_std: passive.spectrum[b],
-                controlled_std,
-                force_per_command: gain,
-                command_to_cancel: gain.map(|g| controlled_std / g),
-            }
-        })
-        .collect();
-    let range = s.actuator.as_ref().map(|a| {
-        let fs = s.controller.target_force;
-        [fs - a.force_min, a.force_max - fs]
-    });
-    let (floor, typical_floor) = match (&gains, range) {
-        (Some(g), Some([below, above])) => {
-            let (max, typical): (Vec<f64>, Vec<f64>) = g
-                .iter()
-                .map(|b| (b.max_force_per_command, b.force_per_command))
-                .unzip();
-            let floor =
-                |gains: &[f64], budget| design::reach::floor(&passive.spectrum, gains, budget);
-            (
-                Some(floor(&max, below.max(above))),
-                Some(floor(&typical, below.min(above))),
-            )
-        }
-        _ => (None, None),
-    };
+    let ActuatorReach {
+        reach,
+        range,
+        floor,
+        typical_floor,
+    } = actuator_reach(path, s, &controlled.spectrum, &passive.spectrum)?;
     Ok(CompareRow {
         scenario: crate::scenario_name(path),
         fidelity: format!("{model}, {contact}"),
@@ -318,6 +278,75 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
         },
         controlled: controlled.summary,
         passive: passive.summary,
+    })
+}
+
+/// What [`actuator_reach`] finds: the fields of [`CompareRow`] of the same names.
+struct ActuatorReach {
+    reach: Vec<BandReach>,
+    range: Option<[f64; 2]>,
+    floor: Option<f64>,
+    typical_floor: Option<f64>,
+}
+
+/// The reach of the scenario's actuator over both runs' contact force (σ per band of
+/// [`spectrum_bands`]), and, on the FE line with a declared actuator, the floors.
+fn actuator_reach(
+    path: &Path,
+    s: &Scenario,
+    controlled: &[f64],
+    passive: &[f64],
+) -> Result<ActuatorReach, OrchestratorError> {
+    let gains = match s.catenary.model {
+        CatenaryModel::FiniteElement => {
+            Some(
+                design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {
+                    scenario: path.to_path_buf(),
+                    source: Box::new(source),
+                })?,
+            )
+        }
+        _ => None,
+    };
+    let reach = spectrum_bands(1.0 / s.simulation.step)
+        .iter()
+        .enumerate()
+        .map(|(b, (from_hz, to_hz))| {
+            let gain = gains.as_ref().map(|g| g[b].force_per_command);
+            let controlled_std = controlled[b];
+            BandReach {
+                from_hz: *from_hz,
+                to_hz: *to_hz,
+                passive_std: passive[b],
+                controlled_std,
+                force_per_command: gain,
+                command_to_cancel: gain.map(|g| controlled_std / g),
+            }
+        })
+        .collect();
+    let range = s.actuator.as_ref().map(|a| {
+        let fs = s.controller.target_force;
+        [fs - a.force_min, a.force_max - fs]
+    });
+    let (floor, typical_floor) = match (&gains, range) {
+        (Some(g), Some([below, above])) => {
+            let (max, typical): (Vec<f64>, Vec<f64>) = g
+                .iter()
+                .map(|b| (b.max_force_per_command, b.force_per_command))
+                .unzip();
+            let floor = |gains: &[f64], budget| design::reach::floor(passive, gains, budget);
+            (
+                Some(floor(&max, below.max(above))),
+                Some(floor(&typical, below.min(above))),
+            )
+        }
+        _ => (None, None),
+    };
+    Ok(ActuatorReach {
+        reach,
+        range,
+        floor,
+        typical_floor,
     })
 }
 
