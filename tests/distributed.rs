@@ -318,3 +318,95 @@ fn an_unwritable_run_table_is_exit_2_distributed_and_in_process() {
     }
     assert!(!Path::new("/dev/.full.partial").exists());
 }
+
+/// The CPUs a thread may run on, as /proc lists them ("0-1", "1").
+fn allowed_list(status: &Path) -> Option<String> {
+    fs::read_to_string(status).ok()?.lines().find_map(|l| {
+        l.strip_prefix("Cpus_allowed_list:")
+            .map(|v| v.trim().to_string())
+    })
+}
+
+/// The allowed lists of every thread of `pid` (empty once it has exited).
+fn thread_lists(pid: i32) -> Vec<String> {
+    let Ok(tasks) = fs::read_dir(format!("/proc/{pid}/task")) else {
+        return Vec::new();
+    };
+    tasks
+        .filter_map(|t| allowed_list(&t.ok()?.path().join("status")))
+        .collect()
+}
+
+/// Starts a local run whose plant stalls 2 s at step 200, finds its three participants while
+/// they are up with their Zenoh threads, and returns every participant thread's allowed CPUs.
+fn participant_cpus(dir: &Path, loop_cpu: &str) -> Vec<String> {
+    let scenario = repo().join("scenarios/paper.toml");
+    let orchestrator = start(
+        Path::new(BIN),
+        dir,
+        "affinity",
+        &[
+            "run",
+            scenario.to_str().unwrap(),
+            "--no-record",
+            "--quiet",
+            "--loop-cpu",
+            loop_cpu,
+            "--stall-participant",
+            "plant:200:2",
+        ],
+    );
+    // The participants' run id starts with the orchestrator's pid.
+    let needle = format!("--run\0local-{}-", orchestrator.child.id());
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let lists = loop {
+        let pids = common::processes_with(&needle);
+        // Up and stepping: each has its session's threads (the step thread alone at exec).
+        let lists: Vec<Vec<String>> = pids.iter().map(|p| thread_lists(*p)).collect();
+        if pids.len() == 3 && lists.iter().all(|l| l.len() > 4) {
+            break lists.concat();
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "three participants with their threads did not appear: {pids:?}"
+        );
+        // Polling /proc: nothing announces a process's threads.
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let out = orchestrator.finish();
+    assert!(out.status.success(), "{}", out.stderr);
+    lists
+}
+
+#[test]
+fn local_participants_run_on_the_loop_cpu_and_a_cpu_not_allowed_is_refused() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let own = allowed_list(Path::new("/proc/self/status")).unwrap();
+    // The first allowed CPU (auto would take the last): "0-1" -> "0", "2,5" -> "2".
+    let first = own.split([',', '-']).next().unwrap().to_string();
+    let pinned = participant_cpus(dir.path(), &first);
+    assert!(pinned.iter().all(|l| *l == first), "{first}: {pinned:?}");
+    // Off: they may run wherever this process may.
+    let free = participant_cpus(dir.path(), "off");
+    assert!(free.iter().all(|l| *l == own), "{own}: {free:?}");
+    // A CPU this process may not use: exit 2 before anything is designed or written.
+    let o = run(
+        Path::new(BIN),
+        dir.path(),
+        &[
+            "run",
+            repo().join("scenarios/paper.toml").to_str().unwrap(),
+            "--loop-cpu",
+            "4000",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", o.stderr);
+    assert!(
+        o.stderr
+            .contains("--loop-cpu 4000: this process may run on CPUs"),
+        "{}",
+        o.stderr
+    );
+    assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
+}

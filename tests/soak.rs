@@ -67,15 +67,36 @@ fn service(role: &str, hub: &str, dir: &Path, tag: &str) -> Guard {
     start(&sibling(BIN, role), dir, tag, &args)
 }
 
+/// Waits (bounded) until no process hosts a run for these services: a service's footprint is
+/// read at rest, not while the children of the runs that just ended are closing.
+fn hosted_runs_ended(services: &[Guard]) {
+    let started = Instant::now();
+    for (role, s) in ROLES.iter().zip(services) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while !hosted_runs(s.child.id()).is_empty() {
+            assert!(
+                Instant::now() < deadline,
+                "{role}: hosted runs outlived their runs"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    eprintln!("hosted runs ended {:?} after", started.elapsed());
+}
+
 fn sweep(dir: &Path, hub: &str, json: &str) -> common::Outcome {
+    sweep_of(dir, hub, json, "short.toml", "150:340:10")
+}
+
+fn sweep_of(dir: &Path, hub: &str, json: &str, scenario: &str, speeds: &str) -> common::Outcome {
     run(
         Path::new(BIN),
         dir,
         &[
             "sweep",
-            "short.toml",
+            scenario,
             "--speeds",
-            "150:340:10",
+            speeds,
             "--gammas",
             "20,30",
             "--jobs",
@@ -94,8 +115,9 @@ fn sweep(dir: &Path, hub: &str, json: &str) -> common::Outcome {
 fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    let text = fs::read_to_string(repo().join("scenarios/paper.toml"))
-        .unwrap()
+    let paper = fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
+    fs::write(dir.path().join("long.toml"), &paper).unwrap();
+    let text = paper
         .replacen("duration = 5.0 ", "duration = 0.5 ", 1)
         .replacen("evaluate_from = 2.0 ", "evaluate_from = 0.2 ", 1);
     assert!(text.contains("duration = 0.5 ") && text.contains("evaluate_from = 0.2 "));
@@ -126,6 +148,7 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
     }
     let reference = rows("r1.json");
     assert_eq!(reference.len(), 40);
+    hosted_runs_ended(&services);
     let before: Vec<Footprint> = pids(&services).into_iter().map(footprint).collect();
 
     let mut runs = 40;
@@ -156,9 +179,13 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
     );
 
     // A fault round: hosted plant and controller processes killed mid-sweep. The sweep fails
-    // naming the run; the services stay up.
+    // naming the run; the services stay up. Its runs are ten times longer (5 000 steps), so
+    // that the first hosted process found is stepping, not closing after its run (a 500-step
+    // run steps in under 0.1 s).
+    hosted_runs_ended(&services);
     let faulty = std::thread::scope(|scope| {
-        let sweeping = scope.spawn(|| sweep(dir.path(), &hub, "f.json"));
+        let sweeping =
+            scope.spawn(|| sweep_of(dir.path(), &hub, "f.json", "long.toml", "150:180:10"));
         let mut killed = 0;
         let deadline = Instant::now() + Duration::from_secs(60);
         for service in [&services[0], &services[2]] {
@@ -178,7 +205,7 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
         assert_eq!(killed, 2);
         sweeping.join().unwrap()
     });
-    runs += 40;
+    runs += 8;
     assert!(
         !faulty.status.success(),
         "a sweep with killed participants succeeded"
@@ -212,7 +239,9 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
     runs += 40;
 
     // The plant and controller services hosted every run; the restarted observer service only
-    // the last round, so its footprint is printed, not bounded.
+    // the last round, so its footprint is printed, not bounded. Every hosted run has ended
+    // with its run.
+    hosted_runs_ended(&services);
     let after: Vec<Footprint> = pids(&services).into_iter().map(footprint).collect();
     for ((role, b), a) in ROLES.iter().zip(&before).zip(&after) {
         eprintln!("{role} service: after round 1 {b:?}, after {runs} runs {a:?}");
@@ -232,16 +261,5 @@ fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
             a.threads <= b.threads + 12,
             "{role}: threads grew: {b:?} -> {a:?}"
         );
-    }
-    // Every hosted run has ended with its run.
-    for (role, s) in ROLES.iter().zip(&services) {
-        let deadline = Instant::now() + Duration::from_secs(30);
-        while !hosted_runs(s.child.id()).is_empty() {
-            assert!(
-                Instant::now() < deadline,
-                "{role}: hosted runs outlived their runs"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
     }
 }

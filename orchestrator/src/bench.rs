@@ -81,6 +81,7 @@ pub fn raw_ring(
     bin: &std::path::Path,
     rounds: u64,
     timeout: f64,
+    cpu: Option<usize>,
 ) -> Result<f64, OrchestratorError> {
     use crate::distributed::{free_port, unique_suffix, Children};
     use protocol::wire::{pb, Role};
@@ -125,7 +126,7 @@ pub fn raw_ring(
             )
         })
         .collect();
-    let children = Children::spawn(specs, &link)?;
+    let children = Children::spawn(specs, cpu, &link)?;
     let rate = link
         .next(&result, "the ring's result")
         .map_err(OrchestratorError::Runtime)
@@ -146,6 +147,7 @@ pub fn distributed(
     prepared: &Prepared,
     timeout: f64,
     record: bool,
+    cpu: Option<usize>,
 ) -> Result<f64, OrchestratorError> {
     let participants = crate::distributed::Participants::Local {
         bin_dir: crate::distributed::default_bin_dir(),
@@ -153,6 +155,7 @@ pub fn distributed(
         step_timeout: 10.0,
         queued: false,
         fault: None,
+        cpu,
     };
     let path = std::env::temp_dir().join(format!(
         "pac-bench-{}-{}.mcap",
@@ -204,4 +207,6 @@ pub struct FullBenchReport {
     pub distributed_steps: u64,
     pub repetitions: usize,
     pub zenoh_runtime: String,
+    /// The CPU the rings' and the runs' processes shared (`--loop-cpu`), None: unpinned.
+    pub loop_cpu: Option<usize>,
 }

@@ -36,6 +36,8 @@ pub use summary::{Summary, SummaryBuilder};
 pub enum OrchestratorError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    LoopCpu(#[from] runtime::affinity::CpuNotAllowed),
     #[error("{}: {source}", scenario.display())]
     Design {
         scenario: PathBuf,

@@ -120,6 +120,7 @@ pub fn rerun(
             step_timeout: 10.0,
             queued: false,
             fault: None,
+            cpu: runtime::affinity::auto(),
         };
         distributed::run(
             &prepared,
@@ -290,7 +291,11 @@ pub fn replace(
         "--timeout".into(),
         replacement.timeout.to_string(),
     ];
-    let children = Children::spawn(vec![(live, replacement.program.clone(), child_args)], &link)?;
+    let children = Children::spawn(
+        vec![(live, replacement.program.clone(), child_args)],
+        None,
+        &link,
+    )?;
     let timeout = Duration::from_secs_f64(replacement.timeout.clamp(0.001, 1e6));
     let result = drive_replacement(
         &mut link,

@@ -64,6 +64,7 @@ impl Plan {
     pub fn messages(&self, base: &Instantiation) -> [Vec<u8>; 3] {
         std::array::from_fn(|i| {
             let mut m = self.recorded(base);
+            m.loop_slot = base.loop_slot;
             m.resume = self.resume.as_ref().map(|s| ResumePoint {
                 step: s.step,
                 state: s.states[i].clone(),
@@ -78,6 +79,7 @@ impl Plan {
         let mut m = base.clone();
         m.checkpoint_every = self.checkpoint_every;
         m.resume = None;
+        m.loop_slot = 0;
         m
     }
 }
@@ -370,6 +372,7 @@ pub fn resume(
             step_timeout: 10.0,
             queued: false,
             fault: None,
+            cpu: runtime::affinity::auto(),
         };
         let run =
             distributed::run_planned(&prepared, &local, &plan, csv, Some(&mut recorder), |_| {})?;

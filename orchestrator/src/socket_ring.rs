@@ -78,13 +78,22 @@ pub fn node(
 
 /// The socket ring through three processes (`orchestrator ring-node --socket DIR`), rounds
 /// per second as node 0 prints it.
-pub fn measure(bin: &Path, rounds: u64, timeout: f64) -> Result<f64, OrchestratorError> {
+pub fn measure(
+    bin: &Path,
+    rounds: u64,
+    timeout: f64,
+    cpu: Option<usize>,
+) -> Result<f64, OrchestratorError> {
     let dir = tempfile::tempdir().map_err(|source| OrchestratorError::Output {
         path: std::env::temp_dir(),
         source,
     })?;
     let spawn = |i: usize| {
-        std::process::Command::new(bin)
+        let mut command = std::process::Command::new(bin);
+        if let Some(cpu) = cpu {
+            runtime::affinity::pin_command(&mut command, cpu);
+        }
+        command
             .args(["ring-node", "--socket"])
             .arg(dir.path())
             .args(["--index", &i.to_string(), "--nodes", "3"])

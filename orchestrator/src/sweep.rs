@@ -123,7 +123,7 @@ pub fn run_cases(
     let results: Slots = Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
     let stamp = unique_suffix();
     std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, cases.len().max(1)) {
+        for slot in 0..jobs.clamp(1, cases.len().max(1)) {
             let (queue, results, cases) = (queue.clone(), results.clone(), &cases);
             scope.spawn(move || loop {
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop()) else {
@@ -133,6 +133,8 @@ pub fn run_cases(
                 let run = format!("sweep-{stamp}-{i}");
                 let a = ZenohArgs {
                     open_before_scouted: true,
+                    // This job's runs share a CPU on each service host (`runtime::affinity`).
+                    loop_slot: u32::try_from(slot).ok(),
                     ..runtime::run_args(args, &run)
                 };
                 let (speed_kmh, gamma) = (

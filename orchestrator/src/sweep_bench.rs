@@ -52,6 +52,7 @@ fn spawned(cases: &[Prepared], args: &ZenohArgs) -> Result<f64, OrchestratorErro
         step_timeout: args.step_timeout,
         queued: false,
         fault: None,
+        cpu: runtime::affinity::auto(),
     };
     let started = Instant::now();
     for case in cases {

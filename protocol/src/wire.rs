@@ -329,6 +329,8 @@ pub struct Instantiation {
     pub checkpoint_every: u64,
     /// A resumed run: where it starts and this participant's state there.
     pub resume: Option<ResumePoint>,
+    /// The hosting hint for participant services (`loop_slot` in the schema; 0: none).
+    pub loop_slot: u32,
 }
 
 /// The step a resumed run starts at and one participant's checkpointed state of that step.
@@ -414,6 +416,7 @@ impl Instantiation {
                 .resume
                 .as_ref()
                 .map_or_else(Vec::new, |r| state_bytes(&r.state)),
+            loop_slot: self.loop_slot,
         }
     }
 
@@ -539,6 +542,7 @@ impl Instantiation {
             observer_substeps: m.observer_substeps.max(1),
             checkpoint_every: m.checkpoint_every,
             resume,
+            loop_slot: m.loop_slot,
         })
     }
 

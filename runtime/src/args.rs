@@ -55,6 +55,10 @@ pub struct ZenohArgs {
     /// orchestrator's session of one run of a sweep: its handshake waits for what it needs).
     #[arg(skip)]
     pub open_before_scouted: bool,
+    /// Which of the runs at once this is (a sweep's job): services run its participants on a
+    /// CPU of that slot (the Instantiate's `loop_slot`, `runtime::affinity`).
+    #[arg(skip)]
+    pub loop_slot: Option<u32>,
 }
 
 impl Default for ZenohArgs {
@@ -72,6 +76,7 @@ impl Default for ZenohArgs {
             stall_at_step: None,
             protocol_version: PROTOCOL_VERSION,
             open_before_scouted: false,
+            loop_slot: None,
         }
     }
 }

@@ -12,6 +12,7 @@
 //! consumer of its outputs has declared theirs (so no step message can be lost to a subscription
 //! still in flight), then answers `Ready`. `Control::START` begins the run.
 
+pub mod affinity;
 mod args;
 pub mod cli;
 pub mod copies;

@@ -2,7 +2,7 @@
 
 use std::collections::{HashSet, VecDeque};
 
-use protocol::wire::Role;
+use protocol::wire::{self, Role};
 
 use crate::{host_name, Incoming, Link, RuntimeError, ZenohArgs};
 
@@ -51,6 +51,13 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
     }
 }
 
+/// The `loop_slot` of an Instantiate (field 13), read without the rest of it.
+#[derive(Clone, PartialEq, prost::Message)]
+struct SlotOf {
+    #[prost(uint32, tag = "13")]
+    loop_slot: u32,
+}
+
 /// How many recent run ids a service remembers, so that the Instantiate a run repeats until
 /// answered starts one participant, not one per copy (bounded: a study may host millions).
 const REMEMBERED_RUNS: usize = 4096;
@@ -75,6 +82,7 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
     let mut link = Link::open(&service_args, role)?;
     link.subscribe_any_run(&format!("pac/*/{}/instantiate", role.name()))?;
     link.declare_token(&service_token(role))?;
+    let allowed = crate::affinity::allowed_cpus();
     let mut hosted: HashSet<String> = HashSet::new();
     let mut order: VecDeque<String> = VecDeque::new();
     loop {
@@ -82,7 +90,7 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
             .rx
             .recv()
             .map_err(|_| RuntimeError::Zenoh("session closed".into()))?;
-        let Incoming::Data { key, .. } = item else {
+        let Incoming::Data { key, payload, .. } = item else {
             continue;
         };
         let Some(run) = key.strip_prefix("pac/").and_then(|k| k.split('/').next()) else {
@@ -98,18 +106,28 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
                 hosted.remove(&old);
             }
         }
-        host(&program, role, &run_args(args, run));
+        // A run's three participants on one CPU, runs at once on different ones (a sweep's
+        // jobs): the Instantiate's slot says which. Undecodable, it is the participant's to
+        // refuse; it is hosted unpinned.
+        let cpu = wire::decode::<SlotOf>(&payload)
+            .ok()
+            .and_then(|m| crate::affinity::slot_cpu_among(m.loop_slot, &allowed));
+        host(&program, role, &run_args(args, run), cpu);
     }
 }
 
-/// Starts the participant of one run as a child process, and a thread that reaps it.
-fn host(program: &std::path::Path, role: Role, run_args: &ZenohArgs) {
+/// Starts the participant of one run as a child process (on `cpu` if given), and a thread
+/// that reaps it.
+fn host(program: &std::path::Path, role: Role, run_args: &ZenohArgs, cpu: Option<usize>) {
     let run = run_args.run.clone();
-    match std::process::Command::new(program)
+    let mut command = std::process::Command::new(program);
+    command
         .args(run_args.to_args())
-        .stdin(std::process::Stdio::null())
-        .spawn()
-    {
+        .stdin(std::process::Stdio::null());
+    if let Some(cpu) = cpu {
+        crate::affinity::pin_command(&mut command, cpu);
+    }
+    match command.spawn() {
         Ok(mut child) => {
             tracing::info!("{} hosts run {run} (process {})", role.name(), child.id());
             std::thread::spawn(move || match child.wait() {

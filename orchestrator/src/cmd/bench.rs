@@ -19,6 +19,11 @@ pub struct Args {
     /// Repetitions of the timed engine runs and of the design.
     #[arg(long, default_value_t = 21)]
     pub repetitions: usize,
+    /// The CPU the processes of the rings and of the distributed run share, as
+    /// `orchestrator run --loop-cpu` (the same for all three, so that their ratios compare
+    /// like with like).
+    #[arg(long, value_name = "auto|off|N", default_value_t = runtime::affinity::LoopCpu::Auto)]
+    pub loop_cpu: runtime::affinity::LoopCpu,
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
@@ -28,7 +33,9 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         scenario,
         json,
         repetitions,
+        loop_cpu,
     } = args;
+    let cpu = loop_cpu.resolve()?;
     let prepared = orchestrator::prepare(&scenario)?;
     let name = orchestrator::scenario_name(&scenario);
     let report = bench::in_process(&prepared, &name, repetitions, repetitions)?;
@@ -73,16 +80,17 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
             &exe,
             orchestrator::socket_ring::ROUNDS,
             60.0,
+            cpu,
         )?);
-        rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0)?);
+        rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0, cpu)?);
         // A pair, its order alternating so that a machine speeding up or slowing down within
         // the pair does not always favour the same side.
         if rep % 2 == 0 {
-            runs.push(bench::distributed(&long, 60.0, false)?);
-            recorded.push(bench::distributed(&long, 60.0, true)?);
+            runs.push(bench::distributed(&long, 60.0, false, cpu)?);
+            recorded.push(bench::distributed(&long, 60.0, true, cpu)?);
         } else {
-            recorded.push(bench::distributed(&long, 60.0, true)?);
-            runs.push(bench::distributed(&long, 60.0, false)?);
+            recorded.push(bench::distributed(&long, 60.0, true, cpu)?);
+            runs.push(bench::distributed(&long, 60.0, false, cpu)?);
         }
     }
     let overheads: Vec<f64> = runs
@@ -111,7 +119,15 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         distributed_steps: long.scenario.steps(),
         repetitions: reps,
         zenoh_runtime: std::env::var("ZENOH_RUNTIME").unwrap_or_default(),
+        loop_cpu: cpu,
     };
+    match cpu {
+        Some(c) => println!("  loop CPU     {c:>12}           (rings and runs, --loop-cpu)"),
+        None => println!(
+            "  loop CPU     {:>12}           (rings and runs, --loop-cpu)",
+            "none"
+        ),
+    }
     println!(
         "  socket ring  {:>12.0} steps/s   (3 processes forwarding {} bytes over Unix sockets, no Zenoh)",
         full.socket_ring_steps_per_s,

@@ -50,6 +50,12 @@ pub struct Args {
     /// Run even if the sampled loop is not certified at this step (the summary says so).
     #[arg(long)]
     pub uncertified: bool,
+    /// The CPU the three local participants share: `auto` (the last CPU this process may use,
+    /// when it may use two or more), `off` (wherever the system puts them) or a CPU number. A
+    /// step hands over from thread to thread about nine times; on one CPU each hand-over is a
+    /// context switch, across CPUs the wake-up of an idle one (README, Benchmarks).
+    #[arg(long, value_name = "auto|off|N", default_value_t = runtime::affinity::LoopCpu::Auto)]
+    pub loop_cpu: runtime::affinity::LoopCpu,
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
@@ -68,7 +74,9 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         stall_participant,
         checkpoint_every,
         uncertified,
+        loop_cpu,
     } = args;
+    let cpu = loop_cpu.resolve()?;
     if plot_dir.is_some() && csv.is_none() {
         return Err(OrchestratorError::Csv {
             path: PathBuf::from("--plot"),
@@ -132,6 +140,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
                 step_timeout: zenoh.step_timeout,
                 queued: zenoh.queued,
                 fault,
+                cpu,
             }
         };
         run_distributed(

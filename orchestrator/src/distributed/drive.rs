@@ -65,7 +65,10 @@ pub(super) fn drive<P: FnMut(u64)>(
     }
     // Instantiate: the design is solved once, here. Each participant gets its own message (a
     // resumed run sends each its state); the recording holds it without states.
-    let base = instantiation(run, scenario, gains);
+    let base = wire::Instantiation {
+        loop_slot: args.loop_slot.map_or(0, |slot| slot.saturating_add(1)),
+        ..instantiation(run, scenario, gains)
+    };
     let messages = plan.messages(&base);
     let recorded = wire::encode(&plan.recorded(&base).to_message());
     record(&mut sink.recorder, topic::INSTANTIATE, start, &recorded)?;

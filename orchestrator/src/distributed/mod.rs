@@ -43,6 +43,8 @@ pub enum Participants {
         /// Fault injection for tests: extra arguments for one participant
         /// (`--kill-self-at-step K`, `--stall-at-step K:S`).
         fault: Option<(Role, Vec<String>)>,
+        /// The CPU all three run on (`runtime::affinity`), or None: wherever the system puts them.
+        cpu: Option<usize>,
     },
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
@@ -92,6 +94,7 @@ impl Children {
         connect: &str,
         zenoh: &ZenohArgs,
         fault: Option<&(Role, Vec<String>)>,
+        cpu: Option<usize>,
         link: &Link,
     ) -> Result<Children, OrchestratorError> {
         let specs = Role::PARTICIPANTS
@@ -122,12 +125,14 @@ impl Children {
                 (*role, bin_dir.join(role.name()), args)
             })
             .collect();
-        Children::spawn(specs, link)
+        Children::spawn(specs, cpu, link)
     }
 
-    /// Starts processes `(role, program, args)`, each watched for an early exit.
+    /// Starts processes `(role, program, args)`, each watched for an early exit; with `cpu`,
+    /// all of them on that CPU.
     pub(crate) fn spawn(
         specs: Vec<(Role, PathBuf, Vec<String>)>,
+        cpu: Option<usize>,
         link: &Link,
     ) -> Result<Children, OrchestratorError> {
         let (tx, exits) = mpsc::channel();
@@ -139,9 +144,12 @@ impl Children {
             watchers: Vec::new(),
         };
         for (role, program, args) in specs {
-            let mut child = Command::new(&program)
-                .args(&args)
-                .stdin(Stdio::null())
+            let mut command = Command::new(&program);
+            command.args(&args).stdin(Stdio::null());
+            if let Some(cpu) = cpu {
+                runtime::affinity::pin_command(&mut command, cpu);
+            }
+            let mut child = command
                 .spawn()
                 .map_err(|source| OrchestratorError::Spawn { program, source })?;
             children.pids.push((role, child.id()));
@@ -247,6 +255,7 @@ pub fn run_planned(
             step_timeout,
             queued,
             fault,
+            cpu,
         } => {
             let run = format!("local-{}-{}", std::process::id(), unique_suffix());
             let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
@@ -258,19 +267,20 @@ pub fn run_planned(
                 queued: *queued || crate::resume::needs_fragmentation(plan, scenario),
                 ..ZenohArgs::default()
             };
-            (args, Some((bin_dir.clone(), endpoint, fault.clone())))
+            (args, Some((bin_dir.clone(), endpoint, fault.clone(), *cpu)))
         }
     };
     let opening = std::time::Instant::now();
     let mut link = Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
     tracing::debug!("run {}: session open in {:?}", args.run, opening.elapsed());
     let children = match &local {
-        Some((bin_dir, endpoint, fault)) => Some(Children::participants(
+        Some((bin_dir, endpoint, fault, cpu)) => Some(Children::participants(
             bin_dir,
             &args.run,
             endpoint,
             &args,
             fault.as_ref(),
+            *cpu,
             &link,
         )?),
         None => None,
@@ -337,5 +347,6 @@ pub(crate) fn instantiation(run: &str, scenario: &Scenario, gains: &Gains) -> In
         observer_substeps: gains.observer_substeps,
         checkpoint_every: 0,
         resume: None,
+        loop_slot: 0,
     }
 }

@@ -23,6 +23,7 @@ fn instantiation() -> Instantiation {
         observer_substeps: 3,
         checkpoint_every: 0,
         resume: None,
+        loop_slot: 0,
     }
 }
 

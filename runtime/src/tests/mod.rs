@@ -83,6 +83,7 @@ fn connection_options_survive_the_trip_through_a_command_line() {
         stall_at_step: Some((40, 0.5)),
         protocol_version: 99,
         open_before_scouted: false,
+        loop_slot: None,
     };
     let mut argv = vec!["plant".to_string()];
     argv.extend(given.to_args());
