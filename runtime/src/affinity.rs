@@ -1,8 +1,8 @@
 //! Which CPU the processes of one lock-step loop share.
 //!
-//! A distributed step is a chain of thread hand-overs, two per hop and six per step: the
-//! sender's step thread writes to a socket, the receiver's Zenoh worker reads it and wakes the
-//! receiver's step thread. Only one of them has work at a time. On one CPU each hand-over is a
+//! A distributed step is a chain of thread hand-overs, three per hop and nine per step: the
+//! sender's step thread writes to a socket, the receiver's Zenoh I/O thread wakes its receive
+//! worker, which wakes the receiver's step thread. Only one of them has work at a time. On one CPU each hand-over is a
 //! context switch (a few µs). Spread over CPUs, most become the wake-up of an idle CPU, which
 //! on a virtual machine is a halted vCPU woken by an interrupt: `perf sched timehist` of a
 //! paper run on this project's 2-vCPU machine showed 25–90 µs between a wake-up and the wakee

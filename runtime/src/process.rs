@@ -118,15 +118,17 @@ impl tracing::field::Visit for MessageContains {
 /// 10 runs on a loaded 2-core machine. On one worker the two tasks never overlap (0 of 8 under
 /// the same load); plain TCP links are unaffected either way.
 ///
-/// The acceptor and network runtimes are handed over to that worker too. A link's socket is
-/// registered with the reactor of the runtime that accepted or dialled it, so otherwise every
-/// received message woke an `acc` or `net` thread that then woke the `rx` worker: one more
-/// thread hand-over per hop, three per step (`perf sched timehist`). On the worker that polls
-/// the reactor itself, the receive task runs where the readiness arrives. Measured in three
-/// interleaved pairs of `orchestrator bench` (loop on one CPU): raw ring 5 830–6 210 →
-/// 6 930–7 320 rounds/s, distributed 4 310–4 650 → 5 140–5 460 steps/s.
-pub const DEFAULT_ZENOH_RUNTIME: &str =
-    "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx))";
+/// Tried and not adopted (2026-12-20): handing the acceptor and network runtimes to that worker
+/// too (`acc: (handover: rx), net: (handover: rx)`). A link's socket is registered with the
+/// reactor of the runtime that accepted or dialled it, so every received message wakes an
+/// `acc` or `net` thread, which then wakes the `rx` worker: one more thread hand-over per hop
+/// (`perf sched timehist`). Without it, three interleaved pairs of `orchestrator bench` (loop
+/// on one CPU) gave raw ring 5 830–6 210 → 6 930–7 320 rounds/s and distributed 4 310–4 650 →
+/// 5 140–5 460 steps/s, and single spawned runs of a sweep took half the time; but a sweep's
+/// orchestrator (several sessions on one worker) got slower at `--jobs 2` and 4, and two of
+/// about 250 runs failed at step 0 with the controller's session gone ("left the run"),
+/// against none in 80 runs without it. Until that is understood, the I/O threads stay.
+pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx))";
 
 /// Exit code for a participant error: 2 for refusals (bad input, version), 1 for a failed run.
 pub fn exit_code(e: &RuntimeError) -> u8 {

@@ -52,7 +52,7 @@ pub struct Args {
     pub uncertified: bool,
     /// The CPU the three local participants share: `auto` (the last CPU this process may use,
     /// when it may use two or more), `off` (wherever the system puts them) or a CPU number. A
-    /// step hands over from thread to thread six times; on one CPU each hand-over is a context
+    /// step hands over from thread to thread nine times; on one CPU each hand-over is a context
     /// switch, across CPUs the wake-up of an idle one (README, Benchmarks).
     #[arg(long, value_name = "auto|off|N", default_value_t = runtime::affinity::LoopCpu::Auto)]
     pub loop_cpu: runtime::affinity::LoopCpu,
