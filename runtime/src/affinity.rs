@@ -17,8 +17,9 @@ use std::str::FromStr;
 /// The CPU choice for a loop's processes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LoopCpu {
-    /// The last CPU this process may use, if it may use two or more (none otherwise: with one
-    /// CPU everything is on it already).
+    /// Of the CPUs this process may use, the one the fewest processes are pinned to alone
+    /// (other runs' loops, so that runs started side by side spread), the last of those on a
+    /// tie; none if it may use only one (everything is on it already).
     #[default]
     Auto,
     /// Wherever the system schedules them.
@@ -76,11 +77,22 @@ pub fn allowed_cpus() -> Vec<usize> {
 }
 
 impl LoopCpu {
-    /// The CPU to pin the loop to, among `allowed` (this process's CPUs).
-    pub fn resolve_among(self, allowed: &[usize]) -> Result<Option<usize>, CpuNotAllowed> {
+    /// The CPU to pin the loop to, among `allowed` (this process's CPUs), `pinned[i]` being
+    /// how many processes run on `allowed[i]` alone.
+    pub fn resolve_among(
+        self,
+        allowed: &[usize],
+        pinned: &[usize],
+    ) -> Result<Option<usize>, CpuNotAllowed> {
         match self {
             LoopCpu::Off => Ok(None),
-            LoopCpu::Auto => Ok(allowed.last().copied().filter(|_| allowed.len() >= 2)),
+            LoopCpu::Auto if allowed.len() < 2 => Ok(None),
+            LoopCpu::Auto => Ok(allowed
+                .iter()
+                .enumerate()
+                .rev()
+                .min_by_key(|(i, _)| pinned.get(*i).copied().unwrap_or(0))
+                .map(|(_, cpu)| *cpu)),
             LoopCpu::Cpu(cpu) if allowed.contains(&cpu) => Ok(Some(cpu)),
             LoopCpu::Cpu(cpu) => Err(CpuNotAllowed {
                 cpu,
@@ -91,14 +103,57 @@ impl LoopCpu {
 
     /// The CPU to pin the loop to, among this process's CPUs.
     pub fn resolve(self) -> Result<Option<usize>, CpuNotAllowed> {
-        self.resolve_among(&allowed_cpus())
+        let allowed = allowed_cpus();
+        let pinned = match self {
+            LoopCpu::Auto => pinned_processes(&allowed),
+            _ => Vec::new(),
+        };
+        self.resolve_among(&allowed, &pinned)
     }
 }
 
 /// The CPU [`LoopCpu::Auto`] picks here.
 pub fn auto() -> Option<usize> {
-    let allowed = allowed_cpus();
-    allowed.last().copied().filter(|_| allowed.len() >= 2)
+    LoopCpu::Auto.resolve().ok().flatten()
+}
+
+/// The CPU a `Cpus_allowed_list` value names when it names one alone ("3"; not "0-1" or "0,2").
+fn single_cpu(list: &str) -> Option<usize> {
+    list.trim().parse().ok()
+}
+
+/// For each CPU of `allowed`, how many user processes of this system are pinned to it alone
+/// (read from /proc; kernel threads, which have no memory map and are per CPU anyway, are not
+/// counted, nor processes that vanish while it is read).
+pub fn pinned_processes(allowed: &[usize]) -> Vec<usize> {
+    let mut counts = vec![0; allowed.len()];
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return counts;
+    };
+    for entry in entries.flatten() {
+        if !entry
+            .file_name()
+            .to_string_lossy()
+            .bytes()
+            .all(|b| b.is_ascii_digit())
+        {
+            continue;
+        }
+        let Ok(status) = std::fs::read_to_string(entry.path().join("status")) else {
+            continue;
+        };
+        if !status.lines().any(|l| l.starts_with("VmSize:")) {
+            continue;
+        }
+        let cpu = status
+            .lines()
+            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+            .and_then(single_cpu);
+        if let Some(i) = cpu.and_then(|c| allowed.iter().position(|a| *a == c)) {
+            counts[i] += 1;
+        }
+    }
+    counts
 }
 
 /// The CPU of a run that an Instantiate's `loop_slot` names, among `allowed` (0: none; with
@@ -143,16 +198,46 @@ mod tests {
     }
 
     #[test]
-    fn auto_takes_the_last_cpu_only_when_there_are_two() {
-        assert_eq!(LoopCpu::Auto.resolve_among(&[0, 1]), Ok(Some(1)));
-        assert_eq!(LoopCpu::Auto.resolve_among(&[2, 5, 6]), Ok(Some(6)));
-        assert_eq!(LoopCpu::Auto.resolve_among(&[4]), Ok(None));
-        assert_eq!(LoopCpu::Auto.resolve_among(&[]), Ok(None));
-        assert_eq!(LoopCpu::Off.resolve_among(&[0, 1]), Ok(None));
-        assert_eq!(LoopCpu::Cpu(0).resolve_among(&[0, 1]), Ok(Some(0)));
-        let e = LoopCpu::Cpu(9).resolve_among(&[0, 1]).unwrap_err();
+    fn auto_takes_the_least_pinned_cpu_and_the_last_on_a_tie() {
+        let auto =
+            |allowed: &[usize], pinned: &[usize]| LoopCpu::Auto.resolve_among(allowed, pinned);
+        assert_eq!(auto(&[0, 1], &[0, 0]), Ok(Some(1)));
+        assert_eq!(auto(&[0, 1], &[]), Ok(Some(1)));
+        assert_eq!(auto(&[2, 5, 6], &[1, 1, 1]), Ok(Some(6)));
+        // Another run's three participants on CPU 1: this one goes to CPU 0.
+        assert_eq!(auto(&[0, 1], &[0, 3]), Ok(Some(0)));
+        assert_eq!(auto(&[2, 5, 6], &[3, 0, 3]), Ok(Some(5)));
+        assert_eq!(auto(&[4], &[0]), Ok(None));
+        assert_eq!(auto(&[], &[]), Ok(None));
+        assert_eq!(LoopCpu::Off.resolve_among(&[0, 1], &[]), Ok(None));
+        assert_eq!(LoopCpu::Cpu(0).resolve_among(&[0, 1], &[5, 0]), Ok(Some(0)));
+        let e = LoopCpu::Cpu(9).resolve_among(&[0, 1], &[]).unwrap_err();
         assert_eq!(e.allowed, vec![0, 1]);
         assert!(e.to_string().contains("--loop-cpu 9"), "{e}");
+    }
+
+    #[test]
+    fn only_a_list_of_one_cpu_is_a_pin() {
+        assert_eq!(single_cpu("3"), Some(3));
+        assert_eq!(single_cpu(" 1\n"), Some(1));
+        assert_eq!(single_cpu("0-1"), None);
+        assert_eq!(single_cpu("0,2"), None);
+    }
+
+    #[test]
+    fn a_pinned_child_is_counted_on_its_cpu() {
+        let allowed = allowed_cpus();
+        let cpu = *allowed.last().expect("a CPU");
+        let i = allowed.len() - 1;
+        let mut c = std::process::Command::new("sleep");
+        c.arg("30");
+        pin_command(&mut c, cpu);
+        let mut child = c.spawn().expect("sleep runs");
+        // Pinned before exec: the child is at least one of the processes on that CPU alone.
+        let during = pinned_processes(&allowed)[i];
+        let _ = child.kill();
+        let _ = child.wait();
+        assert!(during >= 1, "{during}");
     }
 
     #[test]

@@ -50,10 +50,11 @@ pub struct Args {
     /// Run even if the sampled loop is not certified at this step (the summary says so).
     #[arg(long)]
     pub uncertified: bool,
-    /// The CPU the three local participants share: `auto` (the last CPU this process may use,
-    /// when it may use two or more), `off` (wherever the system puts them) or a CPU number. A
-    /// step hands over from thread to thread nine times; on one CPU each hand-over is a context
-    /// switch, across CPUs the wake-up of an idle one (README, Benchmarks).
+    /// The CPU the three local participants share: `auto` (of the CPUs this process may use,
+    /// when two or more, the one the fewest processes are pinned to, the last on a tie), `off`
+    /// (wherever the system puts them) or a CPU number. A step hands over from thread to thread
+    /// nine times; on one CPU each hand-over is a context switch, across CPUs the wake-up of an
+    /// idle one (README, Benchmarks).
     #[arg(long, value_name = "auto|off|N", default_value_t = runtime::affinity::LoopCpu::Auto)]
     pub loop_cpu: runtime::affinity::LoopCpu,
 }
