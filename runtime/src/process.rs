@@ -122,7 +122,7 @@ impl tracing::field::Visit for MessageContains {
 /// too (`acc: (handover: rx), net: (handover: rx)`). A link's socket is registered with the
 /// reactor of the runtime that accepted or dialled it, so every received message wakes an
 /// `acc` or `net` thread, which then wakes the `rx` worker: one more thread hand-over per hop
-/// (`perf sched timehist`). Without it, three interleaved pairs of `orchestrator bench` (loop
+/// (`perf sched timehist`). Handed over, three interleaved pairs of `orchestrator bench` (loop
 /// on one CPU) gave raw ring 5 830–6 210 → 6 930–7 320 rounds/s and distributed 4 310–4 650 →
 /// 5 140–5 460 steps/s, and single spawned runs of a sweep took half the time; but a sweep's
 /// orchestrator (several sessions on one worker) got slower at `--jobs 2` and 4, and two of
