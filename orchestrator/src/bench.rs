@@ -82,6 +82,7 @@ pub fn raw_ring(
     rounds: u64,
     timeout: f64,
     cpu: Option<usize>,
+    low_latency: bool,
 ) -> Result<f64, OrchestratorError> {
     use crate::distributed::{free_port, unique_suffix, Children};
     use protocol::wire::{pb, Role};
@@ -91,6 +92,7 @@ pub fn raw_ring(
         run: run.clone(),
         listen: vec![endpoint.clone()],
         timeout,
+        low_latency,
         ..runtime::ZenohArgs::default()
     };
     let mut link =
@@ -119,11 +121,11 @@ pub fn raw_ring(
                 "--timeout",
                 &timeout.to_string(),
             ];
-            (
-                Role::Unspecified,
-                bin.to_path_buf(),
-                a.iter().map(|s| s.to_string()).collect(),
-            )
+            let mut a: Vec<String> = a.iter().map(|s| s.to_string()).collect();
+            if low_latency {
+                a.push("--low-latency-transport".into());
+            }
+            (Role::Unspecified, bin.to_path_buf(), a)
         })
         .collect();
     let children = Children::spawn(specs, cpu, &link)?;
@@ -148,12 +150,13 @@ pub fn distributed(
     timeout: f64,
     record: bool,
     cpu: Option<usize>,
+    low_latency: bool,
 ) -> Result<f64, OrchestratorError> {
     let participants = crate::distributed::Participants::Local {
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
         step_timeout: 10.0,
-        queued: false,
+        low_latency,
         fault: None,
         cpu,
     };
@@ -209,4 +212,6 @@ pub struct FullBenchReport {
     pub zenoh_runtime: String,
     /// The CPU the rings' and the runs' processes shared (`--loop-cpu`), None: unpinned.
     pub loop_cpu: Option<usize>,
+    /// Zenoh's unicast transport of the raw ring and the runs: `queued` or `low-latency`.
+    pub transport: String,
 }

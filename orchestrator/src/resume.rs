@@ -370,7 +370,7 @@ pub fn resume(
             bin_dir: distributed::default_bin_dir(),
             timeout: 30.0,
             step_timeout: 10.0,
-            queued: false,
+            low_latency: false,
             fault: None,
             cpu: runtime::affinity::auto(),
         };

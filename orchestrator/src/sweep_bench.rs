@@ -50,7 +50,7 @@ fn spawned(cases: &[Prepared], args: &ZenohArgs) -> Result<f64, OrchestratorErro
         bin_dir: distributed::default_bin_dir(),
         timeout: args.timeout,
         step_timeout: args.step_timeout,
-        queued: false,
+        low_latency: false,
         fault: None,
         cpu: runtime::affinity::auto(),
     };

@@ -36,12 +36,16 @@ pub struct ZenohArgs {
     /// participant slower than this, or a link cut for longer, ends the run with the step named.
     #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
     pub step_timeout: f64,
-    /// Zenoh's queued unicast transport instead of the low-latency one. Each link uses the
-    /// low-latency transport only when both ends ask for it, so mixed runs still connect.
-    /// `serve` and `sweep` always use the queued one: Zenoh 1.10's low-latency transport can
-    /// deadlock in a process that hosts several sessions.
-    #[arg(long = "queued-transport")]
-    pub queued: bool,
+    /// Zenoh's low-latency unicast transport instead of the queued one: about 25 % more steps/s
+    /// on a 2-core machine, but in Zenoh 1.10 it now and then wedges a process (all of its
+    /// links at once, at the start of about 1 run in 1 000; the run fails after the 10 s lease)
+    /// and it deadlocks in a process that hosts several sessions, so `serve` and `sweep` never
+    /// use it (README, "Transport"). A link is low-latency only when both ends ask for it.
+    #[arg(long = "low-latency-transport")]
+    pub low_latency: bool,
+    /// The queued transport: the default; accepted so that scripts that asked for it still run.
+    #[arg(long = "queued-transport", hide = true, conflicts_with = "low_latency")]
+    pub queued_transport: bool,
     /// Fault injection for tests: SIGKILL this process when it reaches this step.
     #[arg(long, hide = true, value_name = "STEP")]
     pub kill_self_at_step: Option<u64>,
@@ -71,7 +75,8 @@ impl Default for ZenohArgs {
             zenoh_config: None,
             timeout: 30.0,
             step_timeout: 10.0,
-            queued: false,
+            low_latency: false,
+            queued_transport: false,
             kill_self_at_step: None,
             stall_at_step: None,
             protocol_version: PROTOCOL_VERSION,
@@ -89,7 +94,7 @@ pub enum SessionMode {
 }
 
 impl ZenohArgs {
-    /// The Zenoh configuration: peer mode, the low-latency transport unless `--queued-transport`,
+    /// The Zenoh configuration: peer mode, the queued transport unless `--low-latency-transport`,
     /// explicit endpoints; multicast scouting only when no endpoint is given.
     pub fn config(&self) -> Result<Config, RuntimeError> {
         if self.mode == SessionMode::Client {
@@ -98,7 +103,7 @@ impl ZenohArgs {
         let mut config = match &self.zenoh_config {
             Some(path) => from_file(path)?,
             None => {
-                let mut c = transport_defaults(self.queued)?;
+                let mut c = transport_defaults(self.low_latency)?;
                 set(&mut c, "mode", "\"peer\"")?;
                 // Of two gossiping peers only the one with the greater id dials: two peers
                 // dialling each other at once can both be refused and stay unconnected.
@@ -157,7 +162,7 @@ impl ZenohArgs {
         }
         let mut config = match &self.zenoh_config {
             Some(path) => from_file(path)?,
-            None => transport_defaults(self.queued)?,
+            None => transport_defaults(self.low_latency)?,
         };
         set(&mut config, "mode", "\"client\"")?;
         set(&mut config, "connect/endpoints", &json_list(&self.connect))?;
@@ -186,8 +191,8 @@ impl ZenohArgs {
         }
         a.extend(["--timeout".into(), self.timeout.to_string()]);
         a.extend(["--step-timeout".into(), self.step_timeout.to_string()]);
-        if self.queued {
-            a.push("--queued-transport".into());
+        if self.low_latency {
+            a.push("--low-latency-transport".into());
         }
         if let Some(step) = self.kill_self_at_step {
             a.extend(["--kill-self-at-step".into(), step.to_string()]);
@@ -232,17 +237,17 @@ fn step_and_seconds(text: &str) -> Result<(u64, f64), String> {
 }
 
 /// The configuration of a Zenoh router that the clients of a run meet at: listening on
-/// `listen`, the low-latency transport unless `queued` (a link is low-latency only when both
+/// `listen`, the queued transport unless `low_latency` (a link is low-latency only when both
 /// ends ask for it), no multicast scouting (its clients are told where it is).
 pub fn router_config(
     listen: &[String],
     zenoh_config: Option<&std::path::Path>,
-    queued: bool,
+    low_latency: bool,
 ) -> Result<Config, RuntimeError> {
     let mut config = match zenoh_config {
         Some(path) => from_file(path)?,
         None => {
-            let mut c = transport_defaults(queued)?;
+            let mut c = transport_defaults(low_latency)?;
             set(&mut c, "scouting/multicast/enabled", "false")?;
             c
         }
@@ -261,11 +266,11 @@ fn from_file(path: &std::path::Path) -> Result<Config, RuntimeError> {
     })
 }
 
-/// Zenoh's defaults with the low-latency unicast transport unless `queued`: on these 2-core
-/// machines it gives ~25 % more steps/s.
-fn transport_defaults(queued: bool) -> Result<Config, RuntimeError> {
+/// Zenoh's defaults (the queued unicast transport), or the low-latency one with `low_latency`
+/// (~25 % more steps/s on a 2-core machine; see [`ZenohArgs::low_latency`] for its cost).
+fn transport_defaults(low_latency: bool) -> Result<Config, RuntimeError> {
     let mut c = Config::default();
-    if !queued {
+    if low_latency {
         set(&mut c, "transport/unicast/lowlatency", "true")?;
         set(&mut c, "transport/unicast/qos/enabled", "false")?;
     }

@@ -46,7 +46,7 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
         listen,
         connect,
         // Several sessions in one process: Zenoh 1.10's low-latency transport can deadlock.
-        queued: true,
+        low_latency: false,
         ..service.clone()
     }
 }
@@ -74,7 +74,7 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
     let program = std::env::current_exe()
         .map_err(|e| RuntimeError::Zenoh(format!("cannot find this executable: {e}")))?;
     let service_args = ZenohArgs {
-        queued: true,
+        low_latency: false,
         kill_self_at_step: None,
         stall_at_step: None,
         ..args.clone()

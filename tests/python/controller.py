@@ -36,15 +36,16 @@ def main():
     ap.add_argument("--connect", action="append", default=[])
     ap.add_argument("--descriptor", required=True)
     ap.add_argument("--timeout", type=float, default=30.0)
-    ap.add_argument("--queued-transport", action="store_true")
+    ap.add_argument("--low-latency-transport", action="store_true")
+    ap.add_argument("--queued-transport", action="store_true")  # the default; still accepted
     args = ap.parse_args()
     pb = message_classes(args.descriptor)
     run = args.run
 
-    # The same transport settings as the Rust participants (the low-latency transport must match).
+    # The same transport settings as the Rust participants (queued unless asked otherwise).
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
-    if not args.queued_transport:
+    if args.low_latency_transport:
         conf.insert_json5("transport/unicast/lowlatency", "true")
         conf.insert_json5("transport/unicast/qos/enabled", "false")
     conf.insert_json5("scouting/gossip/autoconnect_strategy", '"greater-zid"')

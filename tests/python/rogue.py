@@ -42,8 +42,6 @@ def main():
 
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("transport/unicast/lowlatency", "true")
-    conf.insert_json5("transport/unicast/qos/enabled", "false")
     conf.insert_json5("scouting/gossip/autoconnect_strategy", '"greater-zid"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))

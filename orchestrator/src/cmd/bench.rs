@@ -24,6 +24,10 @@ pub struct Args {
     /// like with like).
     #[arg(long, value_name = "auto|off|N", default_value_t = runtime::affinity::LoopCpu::Auto)]
     pub loop_cpu: runtime::affinity::LoopCpu,
+    /// The raw ring and the distributed runs on Zenoh's low-latency transport instead of the
+    /// queued default (as `run --low-latency-transport`): what the default costs.
+    #[arg(long = "low-latency-transport")]
+    pub low_latency: bool,
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
@@ -34,6 +38,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         json,
         repetitions,
         loop_cpu,
+        low_latency,
     } = args;
     let cpu = loop_cpu.resolve()?;
     let prepared = orchestrator::prepare(&scenario)?;
@@ -82,15 +87,21 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
             60.0,
             cpu,
         )?);
-        rings.push(bench::raw_ring(&exe, long.scenario.steps(), 60.0, cpu)?);
+        rings.push(bench::raw_ring(
+            &exe,
+            long.scenario.steps(),
+            60.0,
+            cpu,
+            low_latency,
+        )?);
         // A pair, its order alternating so that a machine speeding up or slowing down within
         // the pair does not always favour the same side.
         if rep % 2 == 0 {
-            runs.push(bench::distributed(&long, 60.0, false, cpu)?);
-            recorded.push(bench::distributed(&long, 60.0, true, cpu)?);
+            runs.push(bench::distributed(&long, 60.0, false, cpu, low_latency)?);
+            recorded.push(bench::distributed(&long, 60.0, true, cpu, low_latency)?);
         } else {
-            recorded.push(bench::distributed(&long, 60.0, true, cpu)?);
-            runs.push(bench::distributed(&long, 60.0, false, cpu)?);
+            recorded.push(bench::distributed(&long, 60.0, true, cpu, low_latency)?);
+            runs.push(bench::distributed(&long, 60.0, false, cpu, low_latency)?);
         }
     }
     let overheads: Vec<f64> = runs
@@ -120,7 +131,12 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         repetitions: reps,
         zenoh_runtime: std::env::var("ZENOH_RUNTIME").unwrap_or_default(),
         loop_cpu: cpu,
+        transport: if low_latency { "low-latency" } else { "queued" }.to_string(),
     };
+    println!(
+        "  transport    {:>12}           (raw ring and runs, --low-latency-transport)",
+        full.transport
+    );
     match cpu {
         Some(c) => println!("  loop CPU     {c:>12}           (rings and runs, --loop-cpu)"),
         None => println!(

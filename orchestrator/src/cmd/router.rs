@@ -13,16 +13,20 @@ pub struct Args {
     /// to connect to); `--listen` is added to it and its mode set to router.
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
-    /// Zenoh's queued unicast transport instead of the low-latency one (as for the others: a
+    /// Zenoh's low-latency unicast transport instead of the queued one (as for the others: a
     /// link is low-latency only when both of its ends ask for it).
-    #[arg(long = "queued-transport")]
-    pub queued: bool,
+    #[arg(long = "low-latency-transport")]
+    pub low_latency: bool,
+    /// The queued transport: the default; accepted so that scripts that asked for it still run.
+    #[arg(long = "queued-transport", hide = true, conflicts_with = "low_latency")]
+    pub queued_transport: bool,
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    let config = runtime::router_config(&args.listen, args.zenoh_config.as_deref(), args.queued)
-        .map_err(OrchestratorError::Runtime)?;
+    let config =
+        runtime::router_config(&args.listen, args.zenoh_config.as_deref(), args.low_latency)
+            .map_err(OrchestratorError::Runtime)?;
     let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])
         .map_err(OrchestratorError::Signals)?;
     let session = runtime::open_router(config).map_err(OrchestratorError::Runtime)?;

@@ -139,7 +139,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
                 bin_dir: distributed::default_bin_dir(),
                 timeout: zenoh.timeout,
                 step_timeout: zenoh.step_timeout,
-                queued: zenoh.queued,
+                low_latency: zenoh.low_latency,
                 fault,
                 cpu,
             }

@@ -38,8 +38,8 @@ pub enum Participants {
         timeout: f64,
         /// Per-step timeout once stepping, s.
         step_timeout: f64,
-        /// Zenoh's queued transport instead of the low-latency one.
-        queued: bool,
+        /// Zenoh's low-latency transport instead of the queued one.
+        low_latency: bool,
         /// Fault injection for tests: extra arguments for one participant
         /// (`--kill-self-at-step K`, `--stall-at-step K:S`).
         fault: Option<(Role, Vec<String>)>,
@@ -116,8 +116,8 @@ impl Children {
                 .iter()
                 .map(|s| s.to_string())
                 .collect();
-                if zenoh.queued {
-                    args.push("--queued-transport".into());
+                if zenoh.low_latency {
+                    args.push("--low-latency-transport".into());
                 }
                 if let Some((_, extra)) = fault.filter(|(r, _)| r == role) {
                     args.extend(extra.iter().cloned());
@@ -253,7 +253,7 @@ pub fn run_planned(
             bin_dir,
             timeout,
             step_timeout,
-            queued,
+            low_latency,
             fault,
             cpu,
         } => {
@@ -264,7 +264,7 @@ pub fn run_planned(
                 listen: vec![endpoint.clone()],
                 timeout: *timeout,
                 step_timeout: *step_timeout,
-                queued: *queued || crate::resume::needs_fragmentation(plan, scenario),
+                low_latency: *low_latency && !crate::resume::needs_fragmentation(plan, scenario),
                 ..ZenohArgs::default()
             };
             (args, Some((bin_dir.clone(), endpoint, fault.clone(), *cpu)))

@@ -32,15 +32,15 @@ fn a_dialling_session_gets_a_listener_in_its_config() {
     let listen = config.get_json("listen/endpoints").unwrap();
     assert!(listen.contains("tcp/127.0.0.1:0"), "{listen}");
     let lowlatency = config.get_json("transport/unicast/lowlatency").unwrap();
-    assert_eq!(lowlatency, "true");
-    let queued = ZenohArgs {
-        queued: true,
+    assert_eq!(lowlatency, "false");
+    let low_latency = ZenohArgs {
+        low_latency: true,
         ..args.clone()
     };
-    let config = queued.config().unwrap();
+    let config = low_latency.config().unwrap();
     assert_eq!(
         config.get_json("transport/unicast/lowlatency").unwrap(),
-        "false"
+        "true"
     );
 }
 
@@ -78,7 +78,8 @@ fn connection_options_survive_the_trip_through_a_command_line() {
         zenoh_config: Some("/etc/pac/plant.json5".into()),
         timeout: 12.5,
         step_timeout: 0.25,
-        queued: true,
+        low_latency: true,
+        queued_transport: false,
         kill_self_at_step: Some(300),
         stall_at_step: Some((40, 0.5)),
         protocol_version: 99,
