@@ -37,10 +37,12 @@ pub struct ZenohArgs {
     #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
     pub step_timeout: f64,
     /// Zenoh's low-latency unicast transport instead of the queued one: about 25 % more steps/s
-    /// on a 2-core machine, but in Zenoh 1.10 it now and then wedges a process (all of its
-    /// links at once, at the start of about 1 run in 1 000; the run fails after the 10 s lease)
-    /// and it deadlocks in a process that hosts several sessions, so `serve` and `sweep` never
-    /// use it (README, "Transport"). A link is low-latency only when both ends ask for it.
+    /// on a 2-core machine, but in Zenoh 1.10 it now and then wedges a process: it sends a
+    /// declaration synchronously under the routing tables' write lock, while the receive worker
+    /// that would drive the link waits for that lock (1 of 2 400 local runs here; the run fails
+    /// after the 10 s lease). With several sessions in a process it wedged half the sweep runs,
+    /// so `serve` and `sweep` never use it (README, "Transport"). A link is low-latency only
+    /// when both ends ask for it.
     #[arg(long = "low-latency-transport")]
     pub low_latency: bool,
     /// The queued transport: the default; accepted so that scripts that asked for it still run.

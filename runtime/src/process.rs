@@ -126,8 +126,11 @@ impl tracing::field::Visit for MessageContains {
 /// on one CPU) gave raw ring 5 830–6 210 → 6 930–7 320 rounds/s and distributed 4 310–4 650 →
 /// 5 140–5 460 steps/s, and single spawned runs of a sweep took half the time; but a sweep's
 /// orchestrator (several sessions on one worker) got slower at `--jobs 2` and 4, and two of
-/// about 250 runs failed at step 0 with the controller's session gone ("left the run"),
-/// against none in 80 runs without it. Until that is understood, the I/O threads stay.
+/// about 250 runs failed at step 0 with the controller's session gone ("left the run"). Those
+/// were the low-latency transport's wedge (README, "Transport"; `ZenohArgs::low_latency`),
+/// likelier with one worker doing everything. On the queued transport, the default since, the
+/// handover gave +9 % distributed steps/s (two interleaved bench pairs); with the sweep's cost
+/// above, the I/O threads stay.
 pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx))";
 
 /// Exit code for a participant error: 2 for refusals (bad input, version), 1 for a failed run.
