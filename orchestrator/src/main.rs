@@ -70,8 +70,13 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    runtime::configure_process();
     let cli = Cli::parse();
+    // Before any Zenoh session: the runtime threads are read from the environment once.
+    if matches!(cli.command, Command::Router(_)) {
+        runtime::configure_router_process();
+    } else {
+        runtime::configure_process();
+    }
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

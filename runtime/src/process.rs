@@ -12,8 +12,18 @@ use crate::RuntimeError;
 /// two; on 2-core machines with four processes one worker per process is faster) unless the user
 /// set `ZENOH_RUNTIME`, and logging from `RUST_LOG` (warnings by default).
 pub fn configure_process() {
+    configure_process_with(DEFAULT_ZENOH_RUNTIME);
+}
+
+/// As [`configure_process`] for `orchestrator router`: Zenoh's own runtime threads
+/// ([`ROUTER_ZENOH_RUNTIME`]) unless the user set `ZENOH_RUNTIME`.
+pub fn configure_router_process() {
+    configure_process_with(ROUTER_ZENOH_RUNTIME);
+}
+
+fn configure_process_with(zenoh_runtime: &str) {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
-        std::env::set_var("ZENOH_RUNTIME", DEFAULT_ZENOH_RUNTIME);
+        std::env::set_var("ZENOH_RUNTIME", zenoh_runtime);
     }
     let _ = tracing_subscriber::registry()
         .with(log_layer(
@@ -132,6 +142,21 @@ impl tracing::field::Visit for MessageContains {
 /// handover gave +9 % distributed steps/s (two interleaved bench pairs); with the sweep's cost
 /// above, the I/O threads stay.
 pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx))";
+
+/// The Zenoh runtime threads of a router unless `ZENOH_RUNTIME` is set: Zenoh's defaults, so
+/// its transmit tasks run on a runtime of their own.
+///
+/// A router forwards each message inside the receive task of the link it came in on, by
+/// pushing it into the queue of the link it goes out on. On the queued transport that push
+/// blocks its thread while the queue is full, and an express message takes a whole batch (two
+/// per queue by default). With the transmit tasks on the one receive worker
+/// ([`DEFAULT_ZENOH_RUNTIME`]), nothing drained that queue: Zenoh gave up after 5 s, logged
+/// "Unable to push non droppable network message … Closing transport!" and closed the link.
+/// 5 of 20 routed paper runs on loopback lost a participant at step 0 so, and 1 of 12 of
+/// `tests/netns.rs`'s routed run; with Zenoh's defaults, 0 of 50. The cost: over TLS, a
+/// router's links no longer have the one-worker guard against the rustls race described
+/// above.
+pub const ROUTER_ZENOH_RUNTIME: &str = "()";
 
 /// Exit code for a participant error: 2 for refusals (bad input, version), 1 for a failed run.
 pub fn exit_code(e: &RuntimeError) -> u8 {
