@@ -2,15 +2,15 @@
 //!
 //! A distributed step is a chain of thread hand-overs, three per hop and nine per step: the
 //! sender's step thread writes to a socket, the receiver's Zenoh I/O thread wakes its receive
-//! worker, which wakes the receiver's step thread. Only one of them has work at a time. On one CPU each hand-over is a
-//! context switch (a few µs). Spread over CPUs, most become the wake-up of an idle CPU, which
-//! on a virtual machine is a halted vCPU woken by an interrupt: `perf sched timehist` of a
-//! paper run on this project's 2-vCPU machine showed 25–90 µs between a wake-up and the wakee
-//! running, where the same hand-over on the busy CPU took 5–10 µs. So the orchestrator starts
-//! the participants of a local run on one CPU (`orchestrator run --loop-cpu`), as `taskset`
-//! would, and a participant service runs each hosted run's participant on the CPU of the
-//! run's sweep job (the Instantiate's `loop_slot`). Participants started by hand can be pinned
-//! with `taskset` itself.
+//! worker, which wakes the receiver's step thread. Only one of them has work at a time. On one
+//! CPU each hand-over is a context switch (a few µs). Spread over CPUs, most become the wake-up
+//! of an idle CPU, which on a virtual machine is a halted vCPU woken by an interrupt: `perf
+//! sched timehist` of a paper run on this project's 2-vCPU machine showed 25–90 µs between a
+//! wake-up and the wakee running, where the same hand-over on the busy CPU took 5–10 µs. So the
+//! orchestrator starts the participants of a local run on one CPU (`orchestrator run
+//! --loop-cpu`), as `taskset` would, and a participant service runs each hosted run's
+//! participant on the CPU of the run's sweep job (the Instantiate's `loop_slot`). Participants
+//! started by hand can be pinned with `taskset` itself.
 
 use std::str::FromStr;
 
