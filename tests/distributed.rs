@@ -327,19 +327,45 @@ fn allowed_list(status: &Path) -> Option<String> {
     })
 }
 
-/// The allowed lists of every thread of `pid` (empty once it has exited).
-fn thread_lists(pid: i32) -> Vec<String> {
+/// A thread as the loop test sees it: its name, the CPUs it may run on, its policy.
+#[derive(Debug)]
+struct LoopThread {
+    name: String,
+    cpus: String,
+    /// Field 41 of /proc/<pid>/task/<tid>/stat (0: SCHED_OTHER, 3: SCHED_BATCH).
+    policy: String,
+}
+
+/// The policy field of a /proc stat line: after the name in parentheses, which may hold
+/// spaces, it is the 39th field.
+fn policy_of(stat: &str) -> Option<String> {
+    let rest = stat.rsplit_once(')')?.1;
+    rest.split_whitespace().nth(38).map(str::to_string)
+}
+
+/// Every thread of `pid` (empty once it has exited).
+fn loop_threads(pid: i32) -> Vec<LoopThread> {
     let Ok(tasks) = fs::read_dir(format!("/proc/{pid}/task")) else {
         return Vec::new();
     };
     tasks
-        .filter_map(|t| allowed_list(&t.ok()?.path().join("status")))
+        .filter_map(|t| {
+            let path = t.ok()?.path();
+            Some(LoopThread {
+                name: fs::read_to_string(path.join("comm"))
+                    .ok()?
+                    .trim()
+                    .to_string(),
+                cpus: allowed_list(&path.join("status"))?,
+                policy: policy_of(&fs::read_to_string(path.join("stat")).ok()?)?,
+            })
+        })
         .collect()
 }
 
 /// Starts a local run whose plant stalls 2 s at step 200, finds its three participants while
-/// they are up with their Zenoh threads, and returns every participant thread's allowed CPUs.
-fn participant_cpus(dir: &Path, loop_cpu: &str) -> Vec<String> {
+/// they are up with their Zenoh threads, and returns every participant thread.
+fn participant_threads(dir: &Path, loop_cpu: &str) -> Vec<LoopThread> {
     let scenario = repo().join("scenarios/paper.toml");
     let orchestrator = start(
         Path::new(BIN),
@@ -361,10 +387,12 @@ fn participant_cpus(dir: &Path, loop_cpu: &str) -> Vec<String> {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
     let lists = loop {
         let pids = common::processes_with(&needle);
-        // Up and stepping: each has its session's threads (the step thread alone at exec).
-        let lists: Vec<Vec<String>> = pids.iter().map(|p| thread_lists(*p)).collect();
-        if pids.len() == 3 && lists.iter().all(|l| l.len() > 4) {
-            break lists.concat();
+        // Up and stepping: each has its session's receive worker and its copies' flusher
+        // (the step thread alone at exec).
+        let lists: Vec<Vec<LoopThread>> = pids.iter().map(|p| loop_threads(*p)).collect();
+        let has = |l: &[LoopThread], name: &str| l.iter().any(|t| t.name == name);
+        if pids.len() == 3 && lists.iter().all(|l| has(l, "rx-0") && has(l, "pac-copies")) {
+            break lists.into_iter().flatten().collect();
         }
         assert!(
             std::time::Instant::now() < deadline,
@@ -379,17 +407,27 @@ fn participant_cpus(dir: &Path, loop_cpu: &str) -> Vec<String> {
 }
 
 #[test]
-fn local_participants_run_on_the_loop_cpu_and_a_cpu_not_allowed_is_refused() {
+fn local_participants_run_on_the_loop_cpu_as_batch_and_a_cpu_not_allowed_is_refused() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let own = allowed_list(Path::new("/proc/self/status")).unwrap();
     // The first allowed CPU (auto would take the last): "0-1" -> "0", "2,5" -> "2".
     let first = own.split([',', '-']).next().unwrap().to_string();
-    let pinned = participant_cpus(dir.path(), &first);
-    assert!(pinned.iter().all(|l| *l == first), "{first}: {pinned:?}");
-    // Off: they may run wherever this process may.
-    let free = participant_cpus(dir.path(), "off");
-    assert!(free.iter().all(|l| *l == own), "{own}: {free:?}");
+    let own_policy = policy_of(&fs::read_to_string("/proc/thread-self/stat").unwrap()).unwrap();
+    // Pinned: on that CPU, under SCHED_BATCH (3), and Zenoh's acceptor and network runtimes
+    // handed to the receive worker (no `acc-`/`net-` threads: `LOOP_ZENOH_RUNTIME`).
+    let pinned = participant_threads(dir.path(), &first);
+    assert!(
+        pinned.iter().all(|t| t.cpus == first),
+        "{first}: {pinned:?}"
+    );
+    assert!(pinned.iter().all(|t| t.policy == "3"), "{pinned:?}");
+    let io = |t: &LoopThread| t.name.starts_with("acc-") || t.name.starts_with("net-");
+    assert!(!pinned.iter().any(io), "{pinned:?}");
+    // Off: they may run wherever this process may, under its policy.
+    let free = participant_threads(dir.path(), "off");
+    assert!(free.iter().all(|t| t.cpus == own), "{own}: {free:?}");
+    assert!(free.iter().all(|t| t.policy == own_policy), "{free:?}");
     // A CPU this process may not use: exit 2 before anything is designed or written.
     let o = run(
         Path::new(BIN),

@@ -209,8 +209,11 @@ pub struct FullBenchReport {
     pub design_ms: f64,
     pub distributed_steps: u64,
     pub repetitions: usize,
+    /// The Zenoh runtime threads of the raw ring's nodes and the runs' participants
+    /// (`runtime::process::loop_zenoh_runtime`).
     pub zenoh_runtime: String,
-    /// The CPU the rings' and the runs' processes shared (`--loop-cpu`), None: unpinned.
+    /// The CPU the rings' and the runs' processes shared (`--loop-cpu`), under `SCHED_BATCH`
+    /// (`runtime::affinity::pin_command`); None: unpinned, the normal policy.
     pub loop_cpu: Option<usize>,
     /// Zenoh's unicast transport of the raw ring and the runs: `queued` or `low-latency`.
     pub transport: String,

@@ -72,10 +72,11 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before any Zenoh session: the runtime threads are read from the environment once.
-    if matches!(cli.command, Command::Router(_)) {
-        runtime::configure_router_process();
-    } else {
-        runtime::configure_process();
+    match cli.command {
+        Command::Router(_) => runtime::configure_router_process(),
+        // A node of the raw ring runs on the settings of a participant stepping a run.
+        Command::RingNode(_) => runtime::configure_loop_process(),
+        _ => runtime::configure_process(),
     }
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,

@@ -111,8 +111,12 @@ enum MapCommand {
 }
 
 fn main() -> ExitCode {
-    runtime::configure_process();
     let cli = Cli::parse();
+    // Before any Zenoh session: the runtime threads are read from the environment once.
+    match cli.command {
+        None => runtime::configure_loop_process(),
+        Some(_) => runtime::configure_process(),
+    }
     let Some(command) = cli.command else {
         let hosted = match cli.fmu {
             Some(path) => plant::host::Hosted::fmu(path),

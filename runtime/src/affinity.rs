@@ -9,8 +9,10 @@
 //! wake-up and the wakee running, where the same hand-over on the busy CPU took 5–10 µs. So the
 //! orchestrator starts the participants of a local run on one CPU (`orchestrator run
 //! --loop-cpu`), as `taskset` would, and a participant service runs each hosted run's
-//! participant on the CPU of the run's sweep job (the Instantiate's `loop_slot`). Participants
-//! started by hand can be pinned with `taskset` itself.
+//! participant on the CPU of the run's sweep job (the Instantiate's `loop_slot`). A pinned
+//! loop also runs under `SCHED_BATCH`, so that a woken thread waits for the running one to
+//! block instead of preempting it ([`pin_command`]). Participants started by hand can be
+//! pinned with `taskset -c N chrt -b 0`.
 
 use std::str::FromStr;
 
@@ -164,11 +166,23 @@ pub fn slot_cpu_among(loop_slot: u32, allowed: &[usize]) -> Option<usize> {
 }
 
 /// Makes `command`'s process run on `cpu` only, from its first instruction (every thread it
-/// starts inherits that), as `taskset -c cpu` does.
+/// starts inherits that), as `taskset -c cpu` does, and under `SCHED_BATCH`, as `chrt -b 0`
+/// does.
+///
+/// Why batch: on one CPU a woken thread of the normal policy may preempt the thread that woke
+/// it. `perf sched` of a paper run showed it once per hop: the step thread's put wakes its
+/// Zenoh worker to transmit (`StageIn::push_network_message` → tokio `unpark`), the worker
+/// preempts the step thread in the middle of the put, and the step thread runs again for its
+/// last 10 µs once the worker parks: two context switches per hop for nothing, since only one
+/// thread of the loop has work at a time. A batch thread woken never preempts (the kernel's
+/// wakeup check skips every policy but `SCHED_NORMAL`); it runs when the running one blocks.
+/// Batch is the normal policy otherwise (same nice, same time slices), and a process may
+/// always take it, so a refusal (a sandbox that filters the call) only leaves the policy
+/// as it was.
 pub fn pin_command(command: &mut std::process::Command, cpu: usize) {
     use std::os::unix::process::CommandExt;
-    // SAFETY: the closure runs in the forked child before exec; it only fills a stack value
-    // and makes one system call, both async-signal-safe, and allocates nothing.
+    // SAFETY: the closure runs in the forked child before exec; it only fills stack values
+    // and makes two system calls, both async-signal-safe, and allocates nothing.
     unsafe {
         command.pre_exec(move || {
             let mut set: libc::cpu_set_t = std::mem::zeroed();
@@ -176,6 +190,8 @@ pub fn pin_command(command: &mut std::process::Command, cpu: usize) {
             if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
+            let normal = libc::sched_param { sched_priority: 0 };
+            let _ = libc::sched_setscheduler(0, libc::SCHED_BATCH, &normal);
             Ok(())
         });
     }
@@ -264,5 +280,25 @@ mod tests {
         let out = c.output().expect("sh runs");
         let text = String::from_utf8_lossy(&out.stdout);
         assert_eq!(text.trim(), format!("Cpus_allowed_list:\t{cpu}"), "{text}");
+    }
+
+    #[test]
+    fn a_pinned_child_runs_as_batch_and_an_unpinned_one_as_its_parent() {
+        let cpu = *allowed_cpus().last().expect("a CPU");
+        // Field 41 of /proc/<pid>/stat is the policy (3: SCHED_BATCH); the command name in
+        // field 2 ("(cut)") has no space, so a split on spaces counts the fields right.
+        let policy = |pin: bool| {
+            let mut c = std::process::Command::new("sh");
+            c.args(["-c", "cut -d' ' -f41 /proc/self/stat"]);
+            if pin {
+                pin_command(&mut c, cpu);
+            }
+            let out = c.output().expect("sh runs");
+            String::from_utf8_lossy(&out.stdout).trim().to_string()
+        };
+        assert_eq!(policy(true), libc::SCHED_BATCH.to_string());
+        // SAFETY: sched_getscheduler only reads this process's policy.
+        let own = unsafe { libc::sched_getscheduler(0) };
+        assert_eq!(policy(false), own.to_string());
     }
 }

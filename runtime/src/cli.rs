@@ -44,13 +44,17 @@ pub struct Participant {
 /// The `main` of a participant binary: parses the command line and runs it; exit 0, or the
 /// error on stderr with its code (2 for bad input).
 pub fn participant_main(p: Participant) -> ExitCode {
-    crate::configure_process();
     let name = p.role.name();
     let command = Cli::command().name(name).about(p.about);
     let cli = match Cli::from_arg_matches(&command.get_matches()) {
         Ok(cli) => cli,
         Err(e) => e.exit(),
     };
+    // Before any Zenoh session: the runtime threads are read from the environment once.
+    match cli.command {
+        None => crate::configure_loop_process(),
+        Some(_) => crate::configure_process(),
+    }
     match cli.command {
         None => crate::finish(name, (p.run)(&cli.zenoh)),
         Some(Command::Serve { zenoh }) => crate::finish(name, crate::serve(&zenoh, p.role)),

@@ -32,7 +32,9 @@ mod tests;
 pub use args::{default_listen, router_config, SessionMode, ZenohArgs};
 use error::zerr;
 pub use error::RuntimeError;
-pub use process::{configure_process, configure_router_process, exit_code, finish};
+pub use process::{
+    configure_loop_process, configure_process, configure_router_process, exit_code, finish,
+};
 pub use service::{run_args, serve};
 
 use std::collections::{HashMap, HashSet, VecDeque};

@@ -21,9 +21,40 @@ pub fn configure_router_process() {
     configure_process_with(ROUTER_ZENOH_RUNTIME);
 }
 
+/// As [`configure_process`] for a process of the loop (a participant stepping a run, a node
+/// of the raw ring): [`LOOP_ZENOH_RUNTIME`] unless the user set `ZENOH_RUNTIME`.
+pub fn configure_loop_process() {
+    configure_process_with(LOOP_ZENOH_RUNTIME);
+}
+
+/// The Zenoh runtime threads a process of the loop uses: the user's `ZENOH_RUNTIME`, or else
+/// [`LOOP_ZENOH_RUNTIME`] (what `orchestrator bench` reports).
+pub fn loop_zenoh_runtime() -> String {
+    user_zenoh_runtime().unwrap_or_else(|| LOOP_ZENOH_RUNTIME.to_string())
+}
+
+/// Set beside `ZENOH_RUNTIME` when one of these programs chose the value, not the user: the
+/// children it starts inherit both and then choose their own (a participant its
+/// [`LOOP_ZENOH_RUNTIME`] under an orchestrator of [`DEFAULT_ZENOH_RUNTIME`]).
+const CHOSEN_MARK: &str = "PAC_ZENOH_RUNTIME_CHOSEN";
+
+/// `ZENOH_RUNTIME` if the user set it (not a parent of ours that chose it).
+fn user_zenoh_runtime() -> Option<String> {
+    users_value(
+        std::env::var("ZENOH_RUNTIME").ok(),
+        std::env::var(CHOSEN_MARK).ok(),
+    )
+}
+
+/// The user's value of a variable, given its value and the value one of these programs chose.
+fn users_value(value: Option<String>, chosen: Option<String>) -> Option<String> {
+    value.filter(|v| chosen.as_ref() != Some(v))
+}
+
 fn configure_process_with(zenoh_runtime: &str) {
-    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+    if user_zenoh_runtime().is_none() {
         std::env::set_var("ZENOH_RUNTIME", zenoh_runtime);
+        std::env::set_var(CHOSEN_MARK, zenoh_runtime);
     }
     let _ = tracing_subscriber::registry()
         .with(log_layer(
@@ -128,20 +159,27 @@ impl tracing::field::Visit for MessageContains {
 /// 10 runs on a loaded 2-core machine. On one worker the two tasks never overlap (0 of 8 under
 /// the same load); plain TCP links are unaffected either way.
 ///
-/// Tried and not adopted (2026-12-20): handing the acceptor and network runtimes to that worker
-/// too (`acc: (handover: rx), net: (handover: rx)`). A link's socket is registered with the
-/// reactor of the runtime that accepted or dialled it, so every received message wakes an
-/// `acc` or `net` thread, which then wakes the `rx` worker: one more thread hand-over per hop
-/// (`perf sched timehist`). Handed over, three interleaved pairs of `orchestrator bench` (loop
-/// on one CPU) gave raw ring 5 830–6 210 → 6 930–7 320 rounds/s and distributed 4 310–4 650 →
-/// 5 140–5 460 steps/s, and single spawned runs of a sweep took half the time; but a sweep's
-/// orchestrator (several sessions on one worker) got slower at `--jobs 2` and 4, and two of
-/// about 250 runs failed at step 0 with the controller's session gone ("left the run"). Those
-/// were the low-latency transport's wedge (README, "Transport"; `ZenohArgs::low_latency`),
-/// likelier with one worker doing everything. On the queued transport, the default since, the
-/// handover gave +9 % distributed steps/s (two interleaved bench pairs); with the sweep's cost
-/// above, the I/O threads stay.
+/// The acceptor and network runtimes keep their own threads here; a process of the loop hands
+/// them to the worker as well ([`LOOP_ZENOH_RUNTIME`]): a sweep's orchestrator, several
+/// sessions on one worker, got slower at `--jobs 2` and 4 with them handed over (2026-12-20).
 pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx))";
+
+/// The Zenoh runtime threads of a process of the loop unless `ZENOH_RUNTIME` is set: as
+/// [`DEFAULT_ZENOH_RUNTIME`], and the acceptor and network runtimes handed to the one receive
+/// worker too, so that a received message wakes that worker alone.
+///
+/// Why only the loop's processes: a link's socket is registered with the reactor of the
+/// runtime that accepted or dialled it, so with Zenoh's `acc` and `net` threads every received
+/// message wakes one of them, which then wakes the receive worker: one more hand-over per hop,
+/// 20 µs of CPU and two context switches (`perf sched timehist`, 2026-12-21). A participant
+/// stepping a run has one session and only one thread of its loop with work at a time, so one
+/// worker doing everything costs it nothing. Where the handover was measured as a cost, it
+/// stays off: a sweep's orchestrator (several sessions on one worker) got slower with it, and a
+/// router must transmit on threads of its own ([`ROUTER_ZENOH_RUNTIME`]). On the low-latency
+/// transport it made the wedge described in README "Transport" likelier (2 of about 250 runs);
+/// on the queued transport, the default, 0 of 3 600 replays failed with it (2026-12-20).
+pub const LOOP_ZENOH_RUNTIME: &str =
+    "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx))";
 
 /// The Zenoh runtime threads of a router unless `ZENOH_RUNTIME` is set: Zenoh's defaults, so
 /// its transmit tasks run on a runtime of their own.
@@ -270,6 +308,21 @@ mod tests {
         });
         let bytes = out.0.lock().map(|b| b.clone()).unwrap_or_default();
         String::from_utf8_lossy(&bytes).into_owned()
+    }
+
+    #[test]
+    fn a_runtime_chosen_by_a_parent_is_not_the_users() {
+        let v = |s: &str| Some(s.to_string());
+        assert_eq!(users_value(None, None), None);
+        assert_eq!(users_value(None, v("()")), None);
+        assert_eq!(users_value(v("()"), None), v("()"));
+        // An orchestrator's choice, inherited by a participant: the participant chooses.
+        assert_eq!(
+            users_value(v(DEFAULT_ZENOH_RUNTIME), v(DEFAULT_ZENOH_RUNTIME)),
+            None
+        );
+        // The user changed it after one of ours chose: the user's.
+        assert_eq!(users_value(v("()"), v(DEFAULT_ZENOH_RUNTIME)), v("()"));
     }
 
     #[test]

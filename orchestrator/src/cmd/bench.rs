@@ -129,7 +129,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         design_ms: report.design_ms,
         distributed_steps: long.scenario.steps(),
         repetitions: reps,
-        zenoh_runtime: std::env::var("ZENOH_RUNTIME").unwrap_or_default(),
+        zenoh_runtime: runtime::process::loop_zenoh_runtime(),
         loop_cpu: cpu,
         transport: if low_latency { "low-latency" } else { "queued" }.to_string(),
     };
