@@ -171,7 +171,7 @@ pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover
 /// Why only the loop's processes: a link's socket is registered with the reactor of the
 /// runtime that accepted or dialled it, so with Zenoh's `acc` and `net` threads every received
 /// message wakes one of them, which then wakes the receive worker: one more hand-over per hop,
-/// 20 µs of CPU and two context switches (`perf sched timehist`, 2026-12-21). A participant
+/// 10–20 µs of CPU and two context switches (`perf sched timehist`, 2026-12-20). A participant
 /// stepping a run has one session and only one thread of its loop with work at a time, so one
 /// worker doing everything costs it nothing. Where the handover was measured as a cost, it
 /// stays off: a sweep's orchestrator (several sessions on one worker) got slower with it, and a
