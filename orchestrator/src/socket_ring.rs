@@ -91,7 +91,7 @@ pub fn measure(
     let spawn = |i: usize| {
         let mut command = std::process::Command::new(bin);
         if let Some(cpu) = cpu {
-            runtime::affinity::pin_command(&mut command, cpu);
+            runtime::affinity::pin_command(&mut command, cpu, true);
         }
         command
             .args(["ring-node", "--socket"])

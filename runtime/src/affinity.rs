@@ -166,8 +166,8 @@ pub fn slot_cpu_among(loop_slot: u32, allowed: &[usize]) -> Option<usize> {
 }
 
 /// Makes `command`'s process run on `cpu` only, from its first instruction (every thread it
-/// starts inherits that), as `taskset -c cpu` does, and under `SCHED_BATCH`, as `chrt -b 0`
-/// does.
+/// starts inherits that), as `taskset -c cpu` does, and with `batch` under `SCHED_BATCH`, as
+/// `chrt -b 0` does.
 ///
 /// Why batch: on one CPU a woken thread of the normal policy may preempt the thread that woke
 /// it. `perf sched` of a paper run showed it once per hop: the step thread's put wakes its
@@ -179,7 +179,7 @@ pub fn slot_cpu_among(loop_slot: u32, allowed: &[usize]) -> Option<usize> {
 /// Batch is the normal policy otherwise (same nice, same time slices), and a process may
 /// always take it, so a refusal (a sandbox that filters the call) only leaves the policy
 /// as it was.
-pub fn pin_command(command: &mut std::process::Command, cpu: usize) {
+pub fn pin_command(command: &mut std::process::Command, cpu: usize, batch: bool) {
     use std::os::unix::process::CommandExt;
     // SAFETY: the closure runs in the forked child before exec; it only fills stack values
     // and makes two system calls, both async-signal-safe, and allocates nothing.
@@ -191,7 +191,9 @@ pub fn pin_command(command: &mut std::process::Command, cpu: usize) {
                 return Err(std::io::Error::last_os_error());
             }
             let normal = libc::sched_param { sched_priority: 0 };
-            let _ = libc::sched_setscheduler(0, libc::SCHED_BATCH, &normal);
+            if batch {
+                let _ = libc::sched_setscheduler(0, libc::SCHED_BATCH, &normal);
+            }
             Ok(())
         });
     }
@@ -247,7 +249,7 @@ mod tests {
         let i = allowed.len() - 1;
         let mut c = std::process::Command::new("sleep");
         c.arg("30");
-        pin_command(&mut c, cpu);
+        pin_command(&mut c, cpu, true);
         let mut child = c.spawn().expect("sleep runs");
         // Pinned before exec: the child is at least one of the processes on that CPU alone.
         let during = pinned_processes(&allowed)[i];
@@ -276,7 +278,7 @@ mod tests {
         let cpu = *allowed_cpus().last().expect("a CPU");
         let mut c = std::process::Command::new("sh");
         c.args(["-c", "grep Cpus_allowed_list /proc/self/status"]);
-        pin_command(&mut c, cpu);
+        pin_command(&mut c, cpu, true);
         let out = c.output().expect("sh runs");
         let text = String::from_utf8_lossy(&out.stdout);
         assert_eq!(text.trim(), format!("Cpus_allowed_list:\t{cpu}"), "{text}");
@@ -291,7 +293,7 @@ mod tests {
             let mut c = std::process::Command::new("sh");
             c.args(["-c", "cut -d' ' -f41 /proc/self/stat"]);
             if pin {
-                pin_command(&mut c, cpu);
+                pin_command(&mut c, cpu, true);
             }
             let out = c.output().expect("sh runs");
             String::from_utf8_lossy(&out.stdout).trim().to_string()

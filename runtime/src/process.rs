@@ -33,6 +33,12 @@ pub fn loop_zenoh_runtime() -> String {
     user_zenoh_runtime().unwrap_or_else(|| LOOP_ZENOH_RUNTIME.to_string())
 }
 
+/// Makes `command`'s process keep this process's Zenoh runtime threads instead of choosing its
+/// own (without the mark, the inherited `ZENOH_RUNTIME` counts as given).
+pub fn keep_zenoh_runtime(command: &mut std::process::Command) {
+    command.env_remove(CHOSEN_MARK);
+}
+
 /// Set beside `ZENOH_RUNTIME` when one of these programs chose the value, not the user: the
 /// children it starts inherit both and then choose their own (a participant its
 /// [`LOOP_ZENOH_RUNTIME`] under an orchestrator of [`DEFAULT_ZENOH_RUNTIME`]).

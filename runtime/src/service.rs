@@ -124,8 +124,13 @@ fn host(program: &std::path::Path, role: Role, run_args: &ZenohArgs, cpu: Option
     command
         .args(run_args.to_args())
         .stdin(std::process::Stdio::null());
+    // A hosted run keeps the service's Zenoh runtime and the normal policy: with the loop's
+    // (`LOOP_ZENOH_RUNTIME`, `SCHED_BATCH`) the soak test's controller service grew by 13 and
+    // 16 MB of RSS and 10 and 21 threads over 288 runs (limit 12 MB; +4 to +9 MB before), on
+    // 2026-12-20; why is not found.
+    crate::process::keep_zenoh_runtime(&mut command);
     if let Some(cpu) = cpu {
-        crate::affinity::pin_command(&mut command, cpu);
+        crate::affinity::pin_command(&mut command, cpu, false);
     }
     match command.spawn() {
         Ok(mut child) => {

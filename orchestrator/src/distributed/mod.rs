@@ -147,7 +147,7 @@ impl Children {
             let mut command = Command::new(&program);
             command.args(&args).stdin(Stdio::null());
             if let Some(cpu) = cpu {
-                runtime::affinity::pin_command(&mut command, cpu);
+                runtime::affinity::pin_command(&mut command, cpu, true);
             }
             let mut child = command
                 .spawn()
