@@ -22,7 +22,8 @@ pub fn configure_router_process() {
 }
 
 /// As [`configure_process`] for a process of the loop (a participant stepping a run, a node
-/// of the raw ring): [`LOOP_ZENOH_RUNTIME`] unless the user set `ZENOH_RUNTIME`.
+/// of the raw ring): [`LOOP_ZENOH_RUNTIME`] unless the user set `ZENOH_RUNTIME` or the parent
+/// asked it to keep the parent's ([`keep_zenoh_runtime`]: a service's hosted runs).
 pub fn configure_loop_process() {
     configure_process_with(LOOP_ZENOH_RUNTIME);
 }
