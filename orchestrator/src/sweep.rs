@@ -119,12 +119,34 @@ pub fn run_cases(
     jobs: usize,
     args: &ZenohArgs,
 ) -> Vec<Result<SweepRow, OrchestratorError>> {
+    // One session for every run of the sweep: a run of its own session paid for opening it,
+    // for the services' gossip to find it before its Instantiate got through (5-20 ms), and
+    // for closing it (6-12 ms), next to runs of 150-250 ms (2026-12-20).
+    let shared = ZenohArgs {
+        open_before_scouted: true,
+        ..runtime::run_args(args, "sweep")
+    };
+    let session = match runtime::open_session(&shared) {
+        Ok(session) => session,
+        Err(e) => {
+            let message = e.to_string();
+            return cases
+                .iter()
+                .map(|_| {
+                    Err(OrchestratorError::Runtime(runtime::RuntimeError::Zenoh(
+                        message.clone(),
+                    )))
+                })
+                .collect();
+        }
+    };
     let queue = Arc::new(Mutex::new((0..cases.len()).collect::<Vec<_>>()));
     let results: Slots = Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
     let stamp = unique_suffix();
     std::thread::scope(|scope| {
         for slot in 0..jobs.clamp(1, cases.len().max(1)) {
-            let (queue, results, cases) = (queue.clone(), results.clone(), &cases);
+            let (queue, results, cases, session) =
+                (queue.clone(), results.clone(), &cases, &session);
             scope.spawn(move || loop {
                 let Some(i) = queue.lock().ok().and_then(|mut q| q.pop()) else {
                     return;
@@ -141,26 +163,27 @@ pub fn run_cases(
                     case.scenario.constant_speed_mps().map_or(0.0, |v| v * 3.6),
                     case.scenario.observer.gamma,
                 );
-                let outcome =
-                    distributed::run(case, &Participants::Services(a), None, None, |_| {})
-                        .map(|r| SweepRow {
-                            speed_kmh,
-                            gamma,
-                            summary: r.summary,
-                            steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
-                        })
-                        .map_err(|source| OrchestratorError::SweepPoint {
-                            speed_kmh,
-                            gamma,
-                            run,
-                            source: Box::new(source),
-                        });
+                let participants = Participants::Services(a, Some(session.clone()));
+                let outcome = distributed::run(case, &participants, None, None, |_| {})
+                    .map(|r| SweepRow {
+                        speed_kmh,
+                        gamma,
+                        summary: r.summary,
+                        steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
+                    })
+                    .map_err(|source| OrchestratorError::SweepPoint {
+                        speed_kmh,
+                        gamma,
+                        run,
+                        source: Box::new(source),
+                    });
                 if let Ok(mut r) = results.lock() {
                     r[i] = Some(outcome);
                 }
             });
         }
     });
+    runtime::close_session(session);
     let results = Arc::try_unwrap(results)
         .ok()
         .and_then(|m| m.into_inner().ok())

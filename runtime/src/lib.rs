@@ -36,6 +36,7 @@ pub use process::{
     configure_loop_process, configure_process, configure_router_process, exit_code, finish,
 };
 pub use service::{run_args, serve};
+pub use zenoh::Session;
 
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::sync::atomic::AtomicU64;
@@ -44,7 +45,7 @@ use std::time::{Duration, Instant};
 
 use protocol::wire::{self, keys, pb, Rejection, Role};
 use zenoh::qos::CongestionControl;
-use zenoh::{Session, Wait};
+use zenoh::Wait;
 
 /// How much longer than the orchestrator a participant waits for a step's input.
 pub const PARTICIPANT_TIMEOUT_MARGIN: Duration = Duration::from_secs(2);
@@ -81,6 +82,8 @@ pub fn open_router(config: zenoh::Config) -> Result<Session, RuntimeError> {
 /// A Zenoh session bound to a run and a role.
 pub struct Link {
     session: Session,
+    /// Whether closing the link closes the session ([`Link::on_session`]: not).
+    owns_session: bool,
     run: String,
     role: Role,
     timeout: Duration,
@@ -123,15 +126,47 @@ pub struct Link {
     tokens: Vec<zenoh::liveliness::LivelinessToken>,
 }
 
+/// Opens a session of these settings on its own, for [`Link::on_session`] (several runs of one
+/// process over one session: a sweep's orchestrator).
+pub fn open_session(args: &ZenohArgs) -> Result<Session, RuntimeError> {
+    zenoh::open(args.config()?).wait().map_err(zerr)
+}
+
+/// Closes a session of [`open_session`].
+pub fn close_session(session: Session) {
+    let _ = session.close().wait();
+}
+
 impl Link {
     /// Opens the session and subscribes to the run's control and failure keys.
     pub fn open(args: &ZenohArgs, role: Role) -> Result<Link, RuntimeError> {
-        let config = args.config()?;
+        let session = open_session(args)?;
+        Link::bind(session, true, args, role)
+    }
+
+    /// A link of run `args.run` over a session opened elsewhere ([`open_session`]): closing
+    /// the link undeclares what it declared and leaves the session open. A run then costs no
+    /// session of its own (no Zenoh session to open, gossip to, and close per run).
+    pub fn on_session(
+        session: &Session,
+        args: &ZenohArgs,
+        role: Role,
+    ) -> Result<Link, RuntimeError> {
+        Link::bind(session.clone(), false, args, role)
+    }
+
+    fn bind(
+        session: Session,
+        owns_session: bool,
+        args: &ZenohArgs,
+        role: Role,
+    ) -> Result<Link, RuntimeError> {
         let keys = match &args.zenoh_config {
-            Some(path) => tags::MessageKeys::from_config(&config, path, role)?.map(Arc::new),
+            Some(path) => {
+                tags::MessageKeys::from_config(&args.config()?, path, role)?.map(Arc::new)
+            }
             None => None,
         };
-        let session = zenoh::open(config).wait().map_err(zerr)?;
         let (tx, rx) = mpsc::channel();
         let envelope = if args.protocol_version == wire::PROTOCOL_VERSION {
             wire::envelope(&args.run, "")
@@ -147,6 +182,7 @@ impl Link {
         let id = session.zid().to_string();
         let mut link = Link {
             session,
+            owns_session,
             run: args.run.clone(),
             role,
             timeout: args.timeout(),
@@ -598,11 +634,28 @@ impl Link {
             );
         }
         let Link {
-            session, copies, ..
+            session,
+            owns_session,
+            copies,
+            subscribers,
+            liveliness_subscribers,
+            tokens,
+            ..
         } = self;
         // The last copies leave before the session closes.
         drop(copies);
-        let _ = session.close().wait();
+        if owns_session {
+            let _ = session.close().wait();
+        } else {
+            // The session stays open for the process's other runs: only this run's
+            // declarations go.
+            for s in subscribers.into_iter().chain(liveliness_subscribers) {
+                let _ = s.undeclare().wait();
+            }
+            for t in tokens {
+                let _ = t.undeclare().wait();
+            }
+        }
     }
 
     /// Closes the session, waiting at most `limit`: over a cut link Zenoh's close waits up to

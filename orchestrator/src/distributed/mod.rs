@@ -49,8 +49,9 @@ pub enum Participants {
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
     /// Ask running participant services (`plant serve` …) for an instance each; the run id in
-    /// the settings must be unique to this run.
-    Services(ZenohArgs),
+    /// the settings must be unique to this run. With a session, the run goes over it (a
+    /// sweep's runs share one: `runtime::Link::on_session`); without, over one of its own.
+    Services(ZenohArgs, Option<runtime::Session>),
 }
 
 /// Outcome of a distributed run.
@@ -246,9 +247,9 @@ pub fn run_planned(
     let mut sink = RowSink::new(scenario, &gains, csv, recorder, progress)?;
 
     // The orchestrator's session is up (and its port bound) before any child starts.
-    let services = matches!(participants, Participants::Services(_));
+    let services = matches!(participants, Participants::Services(..));
     let (args, local) = match participants {
-        Participants::Remote(args) | Participants::Services(args) => (args.clone(), None),
+        Participants::Remote(args) | Participants::Services(args, _) => (args.clone(), None),
         Participants::Local {
             bin_dir,
             timeout,
@@ -271,7 +272,13 @@ pub fn run_planned(
         }
     };
     let opening = std::time::Instant::now();
-    let mut link = Link::open(&args, Role::Orchestrator).map_err(OrchestratorError::Runtime)?;
+    let mut link = match participants {
+        Participants::Services(_, Some(session)) => {
+            Link::on_session(session, &args, Role::Orchestrator)
+        }
+        _ => Link::open(&args, Role::Orchestrator),
+    }
+    .map_err(OrchestratorError::Runtime)?;
     tracing::debug!("run {}: session open in {:?}", args.run, opening.elapsed());
     let children = match &local {
         Some((bin_dir, endpoint, fault, cpu)) => Some(Children::participants(

@@ -1,3 +1,4 @@
+mod shared;
 mod tags;
 
 use crate::{default_listen, run_args, ZenohArgs};

@@ -164,7 +164,7 @@ fn secured_args(dir: &Path, role: Role, run: &str, port: u16, dial: bool) -> Zen
     }
 }
 
-fn free_port() -> u16 {
+pub(super) fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map(|a| a.port())
