@@ -22,8 +22,8 @@ pub fn configure_router_process() {
 }
 
 /// As [`configure_process`] for a process of the loop (a participant stepping a run, a node
-/// of the raw ring): [`LOOP_ZENOH_RUNTIME`] unless the user set `ZENOH_RUNTIME` or the parent
-/// asked it to keep the parent's ([`keep_zenoh_runtime`]: a service's hosted runs).
+/// of the raw ring, a service's hosted run): [`LOOP_ZENOH_RUNTIME`] unless the user set
+/// `ZENOH_RUNTIME`.
 pub fn configure_loop_process() {
     configure_process_with(LOOP_ZENOH_RUNTIME);
 }
@@ -32,12 +32,6 @@ pub fn configure_loop_process() {
 /// [`LOOP_ZENOH_RUNTIME`] (what `orchestrator bench` reports).
 pub fn loop_zenoh_runtime() -> String {
     user_zenoh_runtime().unwrap_or_else(|| LOOP_ZENOH_RUNTIME.to_string())
-}
-
-/// Makes `command`'s process keep this process's Zenoh runtime threads instead of choosing its
-/// own (without the mark, the inherited `ZENOH_RUNTIME` counts as given).
-pub fn keep_zenoh_runtime(command: &mut std::process::Command) {
-    command.env_remove(CHOSEN_MARK);
 }
 
 /// Set beside `ZENOH_RUNTIME` when one of these programs chose the value, not the user: the

@@ -124,13 +124,12 @@ fn host(program: &std::path::Path, role: Role, run_args: &ZenohArgs, cpu: Option
     command
         .args(run_args.to_args())
         .stdin(std::process::Stdio::null());
-    // A hosted run keeps the service's Zenoh runtime and the normal policy: with the loop's
-    // (`LOOP_ZENOH_RUNTIME`, `SCHED_BATCH`) the soak test's controller service grew by 13 and
-    // 16 MB of RSS and 10 and 21 threads over 288 runs (limit 12 MB; +4 to +9 MB before), on
-    // 2026-12-20; why is not found.
-    crate::process::keep_zenoh_runtime(&mut command);
+    // The loop's settings, as for `orchestrator run`: pinned, `SCHED_BATCH`, and (a participant
+    // process of its own) `LOOP_ZENOH_RUNTIME`. While each sweep run also had an orchestrator
+    // session of its own, these made the soak test's services grow by 13-16 MB over 288 runs
+    // (limit 12); with one session per sweep, +3.9 to +6.3 MB (2026-12-20).
     if let Some(cpu) = cpu {
-        crate::affinity::pin_command(&mut command, cpu, false);
+        crate::affinity::pin_command(&mut command, cpu, true);
     }
     match command.spawn() {
         Ok(mut child) => {
