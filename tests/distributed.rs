@@ -207,6 +207,25 @@ fn a_participant_of_another_protocol_version_is_refused_by_name() {
     only_a_complete_recording(dir.path());
 }
 
+/// The three participant services on loopback, the plant's listening on `hub`.
+fn services(dir: &Path, hub: &str) -> Vec<common::Guard> {
+    ["plant", "observer", "controller"]
+        .iter()
+        .enumerate()
+        .map(|(i, role)| {
+            let mut args = vec!["serve".to_string()];
+            if i == 0 {
+                args.extend(["--listen".into(), hub.to_string()]);
+            } else {
+                args.extend(["--connect".into(), hub.to_string()]);
+                args.extend(["--listen".into(), "tcp/127.0.0.1:0".into()]);
+            }
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            start(&sibling(BIN, role), dir, role, &args)
+        })
+        .collect()
+}
+
 #[test]
 fn sweep_against_services_gives_the_rows_of_single_runs() {
     let _serial = common::one_at_a_time();
@@ -214,21 +233,7 @@ fn sweep_against_services_gives_the_rows_of_single_runs() {
     let scenario = repo().join("scenarios/paper.toml");
     let s = scenario.to_str().unwrap();
     let hub = format!("tcp/127.0.0.1:{}", free_port());
-    let services: Vec<_> = ["plant", "observer", "controller"]
-        .iter()
-        .enumerate()
-        .map(|(i, role)| {
-            let mut args = vec!["serve".to_string()];
-            if i == 0 {
-                args.extend(["--listen".into(), hub.clone()]);
-            } else {
-                args.extend(["--connect".into(), hub.clone()]);
-                args.extend(["--listen".into(), "tcp/127.0.0.1:0".into()]);
-            }
-            let args: Vec<&str> = args.iter().map(String::as_str).collect();
-            start(&sibling(BIN, role), dir.path(), role, &args)
-        })
-        .collect();
+    let services = services(dir.path(), &hub);
     let out = run(
         Path::new(BIN),
         dir.path(),
@@ -288,6 +293,68 @@ fn sweep_against_services_gives_the_rows_of_single_runs() {
                 "{key} at {speed} km/h, gamma {gamma}"
             );
         }
+    }
+    drop(services);
+}
+
+/// `sweep --bench` measures in one invocation the socket ring (the machine's state), the runs
+/// spawned one at a time and the same runs against the services at 1, 2 and 4 jobs, and its
+/// JSON gives each rate and each ratio to the spawned rate of the same round.
+#[test]
+fn sweep_bench_reports_the_machine_state_and_the_rate_at_each_jobs() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let paper = fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
+    let short = paper
+        .replacen("duration = 5.0 ", "duration = 0.5 ", 1)
+        .replacen("evaluate_from = 2.0 ", "evaluate_from = 0.2 ", 1);
+    assert!(short.contains("duration = 0.5 ") && short.contains("evaluate_from = 0.2 "));
+    fs::write(dir.path().join("short.toml"), short).unwrap();
+    let hub = format!("tcp/127.0.0.1:{}", free_port());
+    let services = services(dir.path(), &hub);
+    let out = run(
+        Path::new(BIN),
+        dir.path(),
+        &[
+            "sweep",
+            "short.toml",
+            "--speeds",
+            "150,300",
+            "--bench",
+            "--rounds",
+            "1",
+            "--connect",
+            &hub,
+            "--timeout",
+            "30",
+            "--json",
+            "bench.json",
+        ],
+    );
+    assert!(out.status.success(), "{}", out.stderr);
+    let b: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("bench.json")).unwrap()).unwrap();
+    assert_eq!(b["runs"], 2);
+    assert_eq!(b["steps_per_run"], 500);
+    assert!(b["socket_ring_rounds_per_s"].as_f64().unwrap() > 0.0, "{b}");
+    let spawned = b["spawned_runs_per_s"].as_f64().unwrap();
+    assert!(spawned > 0.0, "{b}");
+    let jobs: Vec<u64> = b["services"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["jobs"].as_u64().unwrap())
+        .collect();
+    assert_eq!(jobs, [1, 2, 4]);
+    for j in b["services"].as_array().unwrap() {
+        let rate = j["runs_per_s"].as_f64().unwrap();
+        assert!(rate > 0.0, "{j}");
+        // One round: its ratio is the rate over that round's spawned rate.
+        let ratio = j["ratio_to_spawned"].as_f64().unwrap();
+        assert!(
+            (ratio - rate / spawned).abs() <= 1e-9 * ratio,
+            "{j} against {spawned}"
+        );
     }
     drop(services);
 }

@@ -3,7 +3,8 @@
 //! processes each (what a script looping over `orchestrator run` gets, without the sampled-loop
 //! certificate, which the sweep does not compute either). All measured in one invocation,
 //! in rounds that alternate the variants, so that the ratios hold in the machine's present
-//! state.
+//! state; each round also times the socket ring (`socket_ring`), which tells that state (fast
+//! at 30 000 rounds/s and more, README "Benchmarks").
 
 use std::time::Instant;
 
@@ -21,6 +22,9 @@ pub struct SweepBench {
     pub runs: usize,
     pub steps_per_run: u64,
     pub rounds: usize,
+    /// The three-process ring over Unix-domain sockets, no Zenoh (median of the rounds): the
+    /// machine's state while the rates were measured.
+    pub socket_ring_rounds_per_s: f64,
     /// Runs per second of sequential spawned runs (median of the rounds).
     pub spawned_runs_per_s: f64,
     pub services: Vec<JobsRate>,
@@ -81,10 +85,21 @@ pub fn bench(
     rounds: usize,
 ) -> Result<SweepBench, OrchestratorError> {
     let rounds = rounds.max(1);
+    let exe = std::env::current_exe().map_err(|source| OrchestratorError::Input {
+        path: std::path::PathBuf::from("/proc/self/exe"),
+        source,
+    })?;
+    let mut sockets = Vec::with_capacity(rounds);
     let mut spawned_rates = Vec::with_capacity(rounds);
     let mut rates: Vec<Vec<f64>> = vec![Vec::with_capacity(rounds); JOBS.len()];
     let mut ratios: Vec<Vec<f64>> = vec![Vec::with_capacity(rounds); JOBS.len()];
     for _ in 0..rounds {
+        sockets.push(crate::socket_ring::measure(
+            &exe,
+            crate::socket_ring::ROUNDS,
+            60.0,
+            runtime::affinity::auto(),
+        )?);
         let reference = spawned(cases, args)?;
         spawned_rates.push(reference);
         for (i, jobs) in JOBS.iter().enumerate() {
@@ -97,6 +112,7 @@ pub fn bench(
         runs: cases.len(),
         steps_per_run: cases.first().map_or(0, |c| c.scenario.steps()),
         rounds,
+        socket_ring_rounds_per_s: median(sockets),
         spawned_runs_per_s: median(spawned_rates),
         services: JOBS
             .iter()
@@ -113,8 +129,8 @@ pub fn bench(
 /// The report as printed.
 pub fn report(b: &SweepBench) -> String {
     let mut s = format!(
-        "sweep bench: {} runs of {} steps, medians of {} rounds\n  spawned     {:>8.2} runs/s   (three fresh processes per run, one run at a time)\n",
-        b.runs, b.steps_per_run, b.rounds, b.spawned_runs_per_s
+        "sweep bench: {} runs of {} steps, medians of {} rounds\n  socket ring {:>8.0} rounds/s (3 processes over Unix sockets, no Zenoh: the machine's state, fast >= 30000)\n  spawned     {:>8.2} runs/s   (three fresh processes per run, one run at a time)\n",
+        b.runs, b.steps_per_run, b.rounds, b.socket_ring_rounds_per_s, b.spawned_runs_per_s
     );
     for j in &b.services {
         let target = match j.jobs {
