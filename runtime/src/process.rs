@@ -161,8 +161,9 @@ impl tracing::field::Visit for MessageContains {
 /// the same load); plain TCP links are unaffected either way.
 ///
 /// The acceptor and network runtimes keep their own threads here; a process of the loop hands
-/// them to the worker as well ([`LOOP_ZENOH_RUNTIME`]): a sweep's orchestrator, several
-/// sessions on one worker, got slower at `--jobs 2` and 4 with them handed over (2026-12-20).
+/// them to the worker as well ([`LOOP_ZENOH_RUNTIME`]): a sweep's orchestrator, then with a
+/// session per run on one worker, got slower at `--jobs 2` and 4 with them handed over
+/// (2026-12-20; it has one session per sweep since).
 pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx))";
 
 /// The Zenoh runtime threads of a process of the loop unless `ZENOH_RUNTIME` is set: as
@@ -175,7 +176,7 @@ pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover
 /// 10–20 µs of CPU and two context switches (`perf sched timehist`, 2026-12-20). A participant
 /// stepping a run has one session and only one thread of its loop with work at a time, so one
 /// worker doing everything costs it nothing. Where the handover was measured as a cost, it
-/// stays off: a sweep's orchestrator (several sessions on one worker) got slower with it, and a
+/// stays off: a sweep's orchestrator (then a session per run) got slower with it, and a
 /// router must transmit on threads of its own ([`ROUTER_ZENOH_RUNTIME`]). On the low-latency
 /// transport it made the wedge described in README "Transport" likelier (2 of about 250 runs);
 /// on the queued transport, the default, 0 of 3 600 replays failed with it (2026-12-20).
