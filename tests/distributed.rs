@@ -304,12 +304,7 @@ fn sweep_against_services_gives_the_rows_of_single_runs() {
 fn sweep_bench_reports_the_machine_state_and_the_rate_at_each_jobs() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    let paper = fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
-    let short = paper
-        .replacen("duration = 5.0 ", "duration = 0.5 ", 1)
-        .replacen("evaluate_from = 2.0 ", "evaluate_from = 0.2 ", 1);
-    assert!(short.contains("duration = 0.5 ") && short.contains("evaluate_from = 0.2 "));
-    fs::write(dir.path().join("short.toml"), short).unwrap();
+    common::short_paper(dir.path());
     let hub = format!("tcp/127.0.0.1:{}", free_port());
     let services = services(dir.path(), &hub);
     let out = run(

@@ -115,13 +115,12 @@ fn sweep_of(dir: &Path, hub: &str, json: &str, scenario: &str, speeds: &str) -> 
 fn services_host_hundreds_of_runs_with_faults_and_a_restart_without_growing() {
     let _serial = common::one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
-    let paper = fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
-    fs::write(dir.path().join("long.toml"), &paper).unwrap();
-    let text = paper
-        .replacen("duration = 5.0 ", "duration = 0.5 ", 1)
-        .replacen("evaluate_from = 2.0 ", "evaluate_from = 0.2 ", 1);
-    assert!(text.contains("duration = 0.5 ") && text.contains("evaluate_from = 0.2 "));
-    fs::write(dir.path().join("short.toml"), text).unwrap();
+    fs::copy(
+        repo().join("scenarios/paper.toml"),
+        dir.path().join("long.toml"),
+    )
+    .unwrap();
+    common::short_paper(dir.path());
     let hub = format!("tcp/127.0.0.1:{}", free_port());
     let mut services: Vec<Guard> = ROLES
         .iter()

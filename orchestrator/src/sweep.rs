@@ -153,8 +153,8 @@ pub fn run_cases(
                 };
                 let case = &cases[i];
                 let run = format!("sweep-{stamp}-{i}");
+                // The run's link is on the sweep's session, so nothing here opens one.
                 let a = ZenohArgs {
-                    open_before_scouted: true,
                     // This job's runs share a CPU on each service host (`runtime::affinity`).
                     loop_slot: u32::try_from(slot).ok(),
                     ..runtime::run_args(args, &run)

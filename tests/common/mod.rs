@@ -207,3 +207,16 @@ pub fn short_fe_scenario(dir: &Path, shipped: &str) -> PathBuf {
     fs::write(&path, text).unwrap();
     path
 }
+
+/// The paper scenario cut to 0.5 s (500 steps, evaluated from 0.2 s), written to
+/// `dir/short.toml`: a study's short runs (the soak and sweep tests).
+pub fn short_paper(dir: &Path) -> PathBuf {
+    let paper = fs::read_to_string(repo().join("scenarios/paper.toml")).unwrap();
+    let text = paper
+        .replacen("duration = 5.0 ", "duration = 0.5 ", 1)
+        .replacen("evaluate_from = 2.0 ", "evaluate_from = 0.2 ", 1);
+    assert!(text.contains("duration = 0.5 ") && text.contains("evaluate_from = 0.2 "));
+    let path = dir.join("short.toml");
+    fs::write(&path, text).unwrap();
+    path
+}
