@@ -98,7 +98,15 @@ struct ChurnFilter {
 }
 
 /// Zenoh's module and a piece of the text of each dropped log (1.10.2).
-const CHURN: [(&str, &str); 4] = [
+const CHURN: [(&str, &str); 5] = [
+    // "Unknown subscriber id=N": the undeclaration of a subscriber that the receiving face
+    // never learned (declared before the two peers were linked). A sweep's runs undeclare
+    // theirs on the sweep's one session (`Link::on_session`); the soak test's services printed
+    // it for 2 of 7 runs of the test on 2026-12-20, every run's rows unchanged.
+    (
+        "zenoh::net::routing::hat::peer::pubsub",
+        "Unknown subscriber",
+    ),
     // "<face> Route data with unknown scope N!"
     (
         "zenoh::net::routing::dispatcher::pubsub",
@@ -296,6 +304,16 @@ mod tests {
                 scope = 8,
                 "Unknown wire expr"
             );
+            tracing::error!(
+                target: "zenoh::net::routing::hat::peer::pubsub",
+                id = 22,
+                "Unknown subscriber"
+            );
+            tracing::error!(
+                target: "zenoh::net::routing::hat::peer::queries",
+                id = 3,
+                "Unknown queryable"
+            );
             tracing::warn!(
                 target: "zenoh::net::routing::dispatcher::tables",
                 "Invalid KE reached the system: {}",
@@ -333,6 +351,8 @@ mod tests {
         assert!(!text.contains("unknown scope"), "{text}");
         assert!(!text.contains("Unknown wire expr"), "{text}");
         assert!(!text.contains("Invalid Key Expr ``"), "{text}");
+        assert!(!text.contains("Unknown subscriber"), "{text}");
+        assert!(text.contains("Unknown queryable"), "{text}");
         assert!(text.contains("Error treating timestamp"), "{text}");
         assert!(text.contains("Invalid Key Expr `a//b`"), "{text}");
         assert!(!text.contains("Unable to connect"), "{text}");
@@ -343,6 +363,7 @@ mod tests {
         let text = logged(Some(EnvFilter::new("warn")));
         assert!(text.contains("Route data with unknown scope 1!"), "{text}");
         assert!(text.contains("Unknown wire expr"), "{text}");
+        assert!(text.contains("Unknown subscriber"), "{text}");
         assert!(text.contains("Unable to connect"), "{text}");
     }
 }
