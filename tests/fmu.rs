@@ -340,14 +340,24 @@ fn the_scenario_key_plant_fmu_makes_the_participant_host_the_fmu() {
     );
     assert!(local.status.success(), "{}", local.stderr);
     assert!(fs::read(d.join("d.csv")).unwrap() == fs::read(d.join("i.csv")).unwrap());
-    // The key is really read: a missing FMU fails the run, naming it.
+    // The key is really read: a missing FMU is the plant's refusal, which the orchestrator
+    // reports with the plant's reason, as bad input (exit code 2).
     let broken = run(
         &orchestrator,
         d,
         &["run", "broken.toml", "--csv", "b.csv", "--timeout", "10"],
     );
-    assert_ne!(broken.status.code(), Some(0));
-    assert!(broken.stderr.contains("missing.fmu"), "{}", broken.stderr);
+    assert_eq!(broken.status.code(), Some(2), "{}", broken.stderr);
+    let report = broken
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_default();
+    assert!(
+        report.contains("plant refused to run: ") && report.contains("missing.fmu: cannot read"),
+        "{}",
+        broken.stderr
+    );
 }
 
 /// A co-simulation master we did not write: libcosim (Open Simulation Platform, PyPI

@@ -117,6 +117,13 @@ fn runtime_error(e: PlantError, step: Option<u64>) -> RuntimeError {
     }
 }
 
+/// A unit that cannot start after the Instantiate: the orchestrator is told why (a Ready
+/// carrying the reason, which it reports by name), and the participant exits with the error.
+fn refusal(link: &mut Link, e: PlantError) -> RuntimeError {
+    let _ = link.refuse(&e.to_string());
+    runtime_error(e, None)
+}
+
 /// What the host steps: an FMI unit through its bindings, or the native plant directly.
 enum Stepped {
     Fmi(Box<dyn FmiUnit>, Bindings),
@@ -216,10 +223,10 @@ pub fn run_hosting(args: &ZenohArgs, hosted: &Hosted) -> Result<(), RuntimeError
             ),
             (None, None) => native(scenario),
         }
-        .map_err(|e| runtime_error(e, None))?;
+        .map_err(|e| refusal(&mut link, e))?;
         unit.enter_initialization_mode(0.0, None)
             .and_then(|()| unit.exit_initialization_mode())
-            .map_err(|e| runtime_error(e, None))?;
+            .map_err(|e| refusal(&mut link, e))?;
         Stepped::Fmi(unit, b)
     };
     runtime::host::step_to_end(link, &inst, &mut PlantHost { unit, steps: n, h })

@@ -185,6 +185,25 @@ impl Children {
         codes
     }
 
+    /// After a failed run: gives the participant that failed up to `grace` to exit on its own,
+    /// then kills every child. A participant that fails closes its session first and prints
+    /// its error after, so without the wait its last words would die with it.
+    pub(crate) fn abort(mut self, failed: Option<&str>, grace: Duration) {
+        self.finished.store(true, Ordering::SeqCst);
+        if let Some(failed) = failed {
+            let deadline = std::time::Instant::now() + grace;
+            loop {
+                let left = deadline.saturating_duration_since(std::time::Instant::now());
+                match self.exits.recv_timeout(left) {
+                    Ok((role, _)) if role.name() == failed => break,
+                    Ok(_) => {}
+                    Err(_) => break,
+                }
+            }
+        }
+        self.kill_all();
+    }
+
     fn kill_all(&mut self) {
         self.finished.store(true, Ordering::SeqCst);
         for (_, pid) in &self.pids {
@@ -328,10 +347,26 @@ pub fn run_planned(
             // A failure seen before the step loop (during the handshake) is one at step 0.
             let e = during_step(e, 0);
             let _ = link.control(pb::control::Command::Terminate, &e.to_string());
-            drop(children);
+            if let Some(children) = children {
+                children.abort(failed_role(&e), LAST_WORDS);
+            }
             link.close_within(Duration::from_millis(250));
             Err(OrchestratorError::Runtime(e))
         }
+    }
+}
+
+/// How long a failed local participant may take to exit on its own: closing its session
+/// takes 6–12 ms here, printing its error less.
+const LAST_WORDS: Duration = Duration::from_millis(500);
+
+/// The participant a run's error names as the one that failed or refused.
+fn failed_role(e: &runtime::RuntimeError) -> Option<&'static str> {
+    match e {
+        runtime::RuntimeError::Failure { role, .. } | runtime::RuntimeError::Refused { role, .. } => {
+            Some(role)
+        }
+        _ => None,
     }
 }
 
