@@ -363,9 +363,8 @@ const LAST_WORDS: Duration = Duration::from_millis(500);
 /// The participant a run's error names as the one that failed or refused.
 fn failed_role(e: &runtime::RuntimeError) -> Option<&'static str> {
     match e {
-        runtime::RuntimeError::Failure { role, .. } | runtime::RuntimeError::Refused { role, .. } => {
-            Some(role)
-        }
+        runtime::RuntimeError::Failure { role, .. }
+        | runtime::RuntimeError::Refused { role, .. } => Some(role),
         _ => None,
     }
 }
