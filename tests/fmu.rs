@@ -351,7 +351,7 @@ fn the_scenario_key_plant_fmu_makes_the_participant_host_the_fmu() {
     let report = broken
         .stderr
         .lines()
-        .find(|l| l.starts_with("error: "))
+        .find(|l| l.contains("error: distributed run failed: "))
         .unwrap_or_default();
     assert!(
         report.contains("plant refused to run: ") && report.contains("missing.fmu: cannot read"),

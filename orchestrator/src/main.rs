@@ -82,7 +82,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // Every error's message already includes its cause.
-            eprintln!("error: {e}");
+            runtime::eprint_line(&format!("error: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

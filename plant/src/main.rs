@@ -130,7 +130,7 @@ fn main() -> ExitCode {
     match tool(command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            runtime::eprint_line(&format!("error: {e:#}"));
             ExitCode::from(2)
         }
     }

@@ -64,7 +64,7 @@ pub fn participant_main(p: Participant) -> ExitCode {
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("error: {e}");
+                crate::eprint_line(&format!("error: {e}"));
                 ExitCode::from(2)
             }
         },

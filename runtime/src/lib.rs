@@ -33,7 +33,8 @@ pub use args::{default_listen, router_config, SessionMode, ZenohArgs};
 use error::zerr;
 pub use error::RuntimeError;
 pub use process::{
-    configure_loop_process, configure_process, configure_router_process, exit_code, finish,
+    configure_loop_process, configure_process, configure_router_process, eprint_line, exit_code,
+    finish,
 };
 pub use service::{run_args, serve};
 pub use zenoh::Session;

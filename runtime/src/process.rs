@@ -254,10 +254,18 @@ pub fn finish(role: &str, result: Result<(), RuntimeError>) -> std::process::Exi
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{role}: {e}");
+            eprint_line(&format!("{role}: {e}"));
             std::process::ExitCode::from(exit_code(&e))
         }
     }
+}
+
+/// Prints a line to stderr in one write. Rust's stderr is unbuffered, so `eprintln!` writes
+/// each formatted piece apart, and the processes of a run, which share one stderr, cut into
+/// each other's lines (seen: `controllererror: distributed run failed: …`).
+pub fn eprint_line(line: &str) {
+    let text = format!("{line}\n");
+    let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), text.as_bytes());
 }
 
 #[cfg(test)]
