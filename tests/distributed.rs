@@ -209,6 +209,11 @@ fn a_participant_of_another_protocol_version_is_refused_by_name() {
 
 /// The three participant services on loopback, the plant's listening on `hub`.
 fn services(dir: &Path, hub: &str) -> Vec<common::Guard> {
+    services_with(dir, hub, &[])
+}
+
+/// [`services`], the observer's with `observer_extra` arguments.
+fn services_with(dir: &Path, hub: &str, observer_extra: &[&str]) -> Vec<common::Guard> {
     ["plant", "observer", "controller"]
         .iter()
         .enumerate()
@@ -219,6 +224,9 @@ fn services(dir: &Path, hub: &str) -> Vec<common::Guard> {
             } else {
                 args.extend(["--connect".into(), hub.to_string()]);
                 args.extend(["--listen".into(), "tcp/127.0.0.1:0".into()]);
+            }
+            if i == 1 {
+                args.extend(observer_extra.iter().map(|a| a.to_string()));
             }
             let args: Vec<&str> = args.iter().map(String::as_str).collect();
             start(&sibling(BIN, role), dir, role, &args)
@@ -294,6 +302,50 @@ fn sweep_against_services_gives_the_rows_of_single_runs() {
             );
         }
     }
+    drop(services);
+}
+
+/// A sweep's jobs meet their runs at a rendezvous of their own only if every service hosts
+/// runs there; a service of a Zenoh configuration file keeps its runs in the services' mesh
+/// (its transport is the file's), and the sweep must then run there too, not wait at a
+/// rendezvous its runs never join.
+#[test]
+fn a_service_that_takes_no_rendezvous_keeps_the_sweep_in_the_services_mesh() {
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("observer.json5");
+    fs::write(
+        &config,
+        "{ mode: \"peer\", scouting: { multicast: { enabled: false } } }",
+    )
+    .unwrap();
+    let scenario = repo().join("scenarios/paper.toml");
+    let hub = format!("tcp/127.0.0.1:{}", free_port());
+    let services = services_with(
+        dir.path(),
+        &hub,
+        &["--zenoh-config", config.to_str().unwrap()],
+    );
+    let out = run(
+        Path::new(BIN),
+        dir.path(),
+        &[
+            "sweep",
+            scenario.to_str().unwrap(),
+            "--speeds",
+            "150,300",
+            "--gammas",
+            "20",
+            "--jobs",
+            "2",
+            "--connect",
+            &hub,
+            "--timeout",
+            "20",
+        ],
+    );
+    assert!(out.status.success(), "{}", out.stderr);
+    assert_eq!(out.stdout.lines().count(), 3, "{}", out.stdout);
     drop(services);
 }
 

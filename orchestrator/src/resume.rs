@@ -65,6 +65,7 @@ impl Plan {
         std::array::from_fn(|i| {
             let mut m = self.recorded(base);
             m.loop_slot = base.loop_slot;
+            m.rendezvous = base.rendezvous.clone();
             m.resume = self.resume.as_ref().map(|s| ResumePoint {
                 step: s.step,
                 state: s.states[i].clone(),
@@ -80,6 +81,7 @@ impl Plan {
         m.checkpoint_every = self.checkpoint_every;
         m.resume = None;
         m.loop_slot = 0;
+        m.rendezvous = Vec::new();
         m
     }
 }

@@ -13,7 +13,7 @@ use protocol::Scenario;
 use runtime::ZenohArgs;
 use serde::Serialize;
 
-use crate::distributed::{self, unique_suffix, Participants};
+use crate::distributed::{self, unique_suffix, Participants, SweepSessions};
 use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
 
@@ -124,7 +124,7 @@ pub fn run_cases(
     // for closing it (6-12 ms), next to runs of 150-250 ms (2026-12-20).
     let shared = ZenohArgs {
         open_before_scouted: true,
-        ..runtime::run_args(args, "sweep")
+        ..runtime::run_args(args, "sweep", &[])
     };
     let session = match runtime::open_session(&shared) {
         Ok(session) => session,
@@ -140,6 +140,9 @@ pub fn run_cases(
                 .collect();
         }
     };
+    // Each job's runs meet at a rendezvous of their own if every service can host them there.
+    let rendezvous = takes_rendezvous(args)
+        && runtime::service::services_take_rendezvous(&session, SERVICES_WAIT);
     let queue = Arc::new(Mutex::new((0..cases.len()).collect::<Vec<_>>()));
     let results: Slots = Arc::new(Mutex::new((0..cases.len()).map(|_| None).collect()));
     let stamp = unique_suffix();
@@ -147,38 +150,47 @@ pub fn run_cases(
         for slot in 0..jobs.clamp(1, cases.len().max(1)) {
             let (queue, results, cases, session) =
                 (queue.clone(), results.clone(), &cases, &session);
-            scope.spawn(move || loop {
-                let Some(i) = queue.lock().ok().and_then(|mut q| q.pop()) else {
-                    return;
+            scope.spawn(move || {
+                let job = rendezvous.then(|| job_rendezvous(args)).flatten();
+                let sessions = SweepSessions {
+                    services: session.clone(),
+                    rendezvous: job.as_ref().map(|(s, _)| s.clone()),
                 };
-                let case = &cases[i];
-                let run = format!("sweep-{stamp}-{i}");
-                // The run's link is on the sweep's session, so nothing here opens one.
-                let a = ZenohArgs {
-                    // This job's runs share a CPU on each service host (`runtime::affinity`).
-                    loop_slot: u32::try_from(slot).ok(),
-                    ..runtime::run_args(args, &run)
-                };
-                let (speed_kmh, gamma) = (
-                    case.scenario.constant_speed_mps().map_or(0.0, |v| v * 3.6),
-                    case.scenario.observer.gamma,
-                );
-                let participants = Participants::Services(a, Some(session.clone()));
-                let outcome = distributed::run(case, &participants, None, None, |_| {})
-                    .map(|r| SweepRow {
-                        speed_kmh,
-                        gamma,
-                        summary: r.summary,
-                        steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
-                    })
-                    .map_err(|source| OrchestratorError::SweepPoint {
-                        speed_kmh,
-                        gamma,
-                        run,
-                        source: Box::new(source),
-                    });
-                if let Ok(mut r) = results.lock() {
-                    r[i] = Some(outcome);
+                let endpoints = job.as_ref().map(|(_, e)| e.clone()).unwrap_or_default();
+                while let Some(i) = queue.lock().ok().and_then(|mut q| q.pop()) {
+                    let case = &cases[i];
+                    let run = format!("sweep-{stamp}-{i}");
+                    // The run's link is on the sweep's sessions, so nothing here opens one.
+                    let a = ZenohArgs {
+                        // This job's runs share a CPU on each service host (`runtime::affinity`).
+                        loop_slot: u32::try_from(slot).ok(),
+                        rendezvous: endpoints.clone(),
+                        ..runtime::run_args(args, &run, &[])
+                    };
+                    let (speed_kmh, gamma) = (
+                        case.scenario.constant_speed_mps().map_or(0.0, |v| v * 3.6),
+                        case.scenario.observer.gamma,
+                    );
+                    let participants = Participants::Services(a, Some(sessions.clone()));
+                    let outcome = distributed::run(case, &participants, None, None, |_| {})
+                        .map(|r| SweepRow {
+                            speed_kmh,
+                            gamma,
+                            summary: r.summary,
+                            steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
+                        })
+                        .map_err(|source| OrchestratorError::SweepPoint {
+                            speed_kmh,
+                            gamma,
+                            run,
+                            source: Box::new(source),
+                        });
+                    if let Ok(mut r) = results.lock() {
+                        r[i] = Some(outcome);
+                    }
+                }
+                if let Some((job, _)) = job {
+                    runtime::close_session(job);
                 }
             });
         }
@@ -201,6 +213,68 @@ pub fn run_cases(
             })
         })
         .collect()
+}
+
+/// How long a sweep waits for a service of each role to tell whether they take a rendezvous.
+const SERVICES_WAIT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Whether the sweep's own settings allow a rendezvous: a plain peer, as the services that
+/// take one (`runtime::service`), with the services' hub to listen towards.
+fn takes_rendezvous(args: &ZenohArgs) -> bool {
+    args.zenoh_config.is_none()
+        && args.mode == runtime::SessionMode::Peer
+        && !args.connect.is_empty()
+}
+
+/// A session of one job's runs only, and where it listens. In peer mode every session that
+/// gossip names is dialled, so each hosted participant joined the full mesh of the services,
+/// the sweep's session and every run's participants, and each new session's links cut into
+/// the runs stepping on the other CPUs (at `--jobs 2`, Ready after 83 ms against 36 ms alone,
+/// 500 steps in 225 ms against 125 ms; 2026-12-20). At the rendezvous a run's three
+/// participants meet each other and their orchestrator, as a spawned run's do. None if no
+/// address towards the services' hub is found or the session cannot open: the job's runs
+/// then go over the sweep's session.
+fn job_rendezvous(args: &ZenohArgs) -> Option<(runtime::Session, Vec<String>)> {
+    let ip = args.connect.iter().find_map(|e| local_ip_towards(e))?;
+    let port = std::net::TcpListener::bind((ip, 0))
+        .and_then(|l| l.local_addr())
+        .ok()?
+        .port();
+    let endpoint = format!("tcp/{}", std::net::SocketAddr::new(ip, port));
+    let job = ZenohArgs {
+        run: "sweep-job".into(),
+        listen: vec![endpoint.clone()],
+        connect: Vec::new(),
+        ..args.clone()
+    };
+    match runtime::open_session(&job) {
+        Ok(session) => Some((session, vec![endpoint])),
+        Err(e) => {
+            tracing::debug!("no rendezvous at {endpoint}: {e}");
+            None
+        }
+    }
+}
+
+/// The local address from which this host reaches a Zenoh endpoint (`tcp/HOST:PORT`): the
+/// loopback address for a loopback endpoint, else the source address the routing table picks
+/// (a UDP socket's connect sends nothing).
+fn local_ip_towards(endpoint: &str) -> Option<std::net::IpAddr> {
+    use std::net::{ToSocketAddrs, UdpSocket};
+    let address = endpoint.strip_prefix("tcp/")?;
+    let address = address.split(['?', '#']).next()?;
+    let target = address.to_socket_addrs().ok()?.next()?;
+    if target.ip().is_loopback() {
+        return Some(target.ip());
+    }
+    let unspecified: std::net::SocketAddr = if target.is_ipv4() {
+        ([0, 0, 0, 0], 0).into()
+    } else {
+        (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+    };
+    let socket = UdpSocket::bind(unspecified).ok()?;
+    socket.connect(target).ok()?;
+    socket.local_addr().ok().map(|a| a.ip())
 }
 
 /// The sweep as a table.

@@ -331,6 +331,8 @@ pub struct Instantiation {
     pub resume: Option<ResumePoint>,
     /// The hosting hint for participant services (`loop_slot` in the schema; 0: none).
     pub loop_slot: u32,
+    /// The hosting hint for participant services (`rendezvous` in the schema; empty: none).
+    pub rendezvous: Vec<String>,
 }
 
 /// The step a resumed run starts at and one participant's checkpointed state of that step.
@@ -417,6 +419,7 @@ impl Instantiation {
                 .as_ref()
                 .map_or_else(Vec::new, |r| state_bytes(&r.state)),
             loop_slot: self.loop_slot,
+            rendezvous: self.rendezvous.clone(),
         }
     }
 
@@ -543,6 +546,7 @@ impl Instantiation {
             checkpoint_every: m.checkpoint_every,
             resume,
             loop_slot: m.loop_slot,
+            rendezvous: m.rendezvous.clone(),
         })
     }
 

@@ -65,6 +65,10 @@ pub struct ZenohArgs {
     /// CPU of that slot (the Instantiate's `loop_slot`, `runtime::affinity`).
     #[arg(skip)]
     pub loop_slot: Option<u32>,
+    /// Where this run's own session listens, for services to start its participants connected
+    /// there only (the Instantiate's `rendezvous`, `runtime::service`); empty: none.
+    #[arg(skip)]
+    pub rendezvous: Vec<String>,
 }
 
 impl Default for ZenohArgs {
@@ -84,6 +88,7 @@ impl Default for ZenohArgs {
             protocol_version: PROTOCOL_VERSION,
             open_before_scouted: false,
             loop_slot: None,
+            rendezvous: Vec::new(),
         }
     }
 }

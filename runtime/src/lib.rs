@@ -85,6 +85,10 @@ pub struct Link {
     session: Session,
     /// Whether closing the link closes the session ([`Link::on_session`]: not).
     owns_session: bool,
+    /// The services' session, when the run goes over a session that only its own participants
+    /// join ([`Link::reach_services_on`]): unaddressed Instantiates also go there, and the services'
+    /// tokens are watched there.
+    services: Option<Session>,
     run: String,
     role: Role,
     timeout: Duration,
@@ -156,6 +160,14 @@ impl Link {
         Link::bind(session.clone(), false, args, role)
     }
 
+    /// Reaches the participant services through `services` as well: a run whose own session
+    /// (this link's) only its participants join, where the services would not hear it. Its
+    /// unaddressed Instantiates go out on both ([`Link::put_unaddressed`]) and the services' tokens
+    /// are watched there ([`Link::watch_services`]).
+    pub fn reach_services_on(&mut self, services: &Session) {
+        self.services = Some(services.clone());
+    }
+
     fn bind(
         session: Session,
         owns_session: bool,
@@ -184,6 +196,7 @@ impl Link {
         let mut link = Link {
             session,
             owns_session,
+            services: None,
             run: args.run.clone(),
             role,
             timeout: args.timeout(),
@@ -324,17 +337,30 @@ impl Link {
     /// on one transport, and while gossiping peers replace a duplicate transport that mapping
     /// can be missing on the surviving one ("unknown expr_id") and the message is dropped.
     pub fn put(&mut self, key: &str, payload: Vec<u8>) -> Result<(), RuntimeError> {
+        self.put_on(&self.session, key, payload)
+    }
+
+    fn put_on(&self, session: &Session, key: &str, payload: Vec<u8>) -> Result<(), RuntimeError> {
         let attachment = match &self.keys {
             Some(keys) => zenoh::bytes::ZBytes::from(self.tagged_envelope(keys, key, "", &payload)),
             None => self.attachment.clone(),
         };
-        self.session
+        session
             .put(key.to_string(), payload)
             .attachment(attachment)
             .congestion_control(CongestionControl::Block)
             .express(true)
             .wait()
             .map_err(zerr)
+    }
+
+    /// Publishes an unaddressed Instantiate: on this link's session and, if the services are
+    /// reached through another ([`Link::reach_services_on`]), there too.
+    pub fn put_unaddressed(&mut self, key: &str, payload: Vec<u8>) -> Result<(), RuntimeError> {
+        if let Some(services) = &self.services {
+            self.put_on(services, key, payload.clone())?;
+        }
+        self.put(key, payload)
     }
 
     /// Publishes bytes addressed to one session (its id in the envelope): an Instantiate.

@@ -7,14 +7,28 @@ use protocol::wire::{keys, Role};
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
-use crate::{zerr, Incoming, Link, RuntimeError};
+use crate::{zerr, Incoming, Link, RuntimeError, Session};
 
 impl Link {
     /// Follows the liveliness tokens under a key expression (including those already present).
     pub fn watch_liveliness(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let session = self.session.clone();
+        self.watch_liveliness_on(&session, key)
+    }
+
+    /// [`Link::watch_liveliness`] of the participant services' tokens: on the services'
+    /// session if the link has one ([`Link::reach_services_on`]), else on its own.
+    pub fn watch_services(&mut self, key: &str) -> Result<(), RuntimeError> {
+        let session = self
+            .services
+            .clone()
+            .unwrap_or_else(|| self.session.clone());
+        self.watch_liveliness_on(&session, key)
+    }
+
+    fn watch_liveliness_on(&mut self, session: &Session, key: &str) -> Result<(), RuntimeError> {
         let tx = self.tx.clone();
-        let sub = self
-            .session
+        let sub = session
             .liveliness()
             .declare_subscriber(key.to_string())
             .history(true)

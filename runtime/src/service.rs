@@ -1,8 +1,11 @@
 //! Participant services: one long-lived process hosting many runs.
 
 use std::collections::{HashSet, VecDeque};
+use std::time::{Duration, Instant};
 
 use protocol::wire::{self, Role};
+
+use zenoh::Wait;
 
 use crate::{host_name, Incoming, Link, RuntimeError, ZenohArgs};
 
@@ -16,10 +19,95 @@ pub fn service_token(role: Role) -> String {
     )
 }
 
-/// The connection settings of one hosted run: connect where the service connects and to the
-/// service itself (whose gossip introduces the run's session to the others), listen on the
-/// service's address at port 0 (the service's own session holds the port).
-pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
+/// Liveliness token of a participant service that hosts a run at the rendezvous its
+/// Instantiate names ([`run_args`]); declared before its [`service_token`].
+pub fn rendezvous_token(role: Role) -> String {
+    format!(
+        "pac/rendezvous/{}/{}-{}",
+        role.name(),
+        host_name(),
+        std::process::id()
+    )
+}
+
+/// Whether a service of these settings hosts runs at a rendezvous: a plain peer (no Zenoh
+/// configuration file, not a client), whose runs may dial any session that listens.
+fn takes_rendezvous(service: &ZenohArgs) -> bool {
+    service.zenoh_config.is_none() && service.mode == crate::SessionMode::Peer
+}
+
+/// Whether the participant services that `session` reaches all host runs at a rendezvous:
+/// waits up to `wait` until a service of each role is seen (false if not), then compares
+/// their [`service_token`]s with their [`rendezvous_token`]s (declared first, so seen first).
+pub fn services_take_rendezvous(session: &zenoh::Session, wait: Duration) -> bool {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let watch = |key: &'static str| {
+        let tx = tx.clone();
+        session
+            .liveliness()
+            .declare_subscriber(key)
+            .history(true)
+            .callback(move |sample| {
+                let _ = tx.send((
+                    sample.key_expr().as_str().to_string(),
+                    sample.kind() == zenoh::sample::SampleKind::Put,
+                ));
+            })
+            .wait()
+    };
+    let (Ok(_rendezvous), Ok(_services)) = (watch("pac/rendezvous/**"), watch("pac/services/**"))
+    else {
+        return false;
+    };
+    let mut services: HashSet<String> = HashSet::new();
+    let mut capable: HashSet<String> = HashSet::new();
+    let deadline = Instant::now() + wait;
+    let every_role = |services: &HashSet<String>| {
+        Role::PARTICIPANTS.iter().all(|r| {
+            let prefix = format!("{}/", r.name());
+            services.iter().any(|s| s.starts_with(&prefix))
+        })
+    };
+    while !every_role(&services) {
+        let Some(left) = deadline.checked_duration_since(Instant::now()) else {
+            return false;
+        };
+        let Ok((key, alive)) = rx.recv_timeout(left) else {
+            return false;
+        };
+        let (set, id) = match (
+            key.strip_prefix("pac/services/"),
+            key.strip_prefix("pac/rendezvous/"),
+        ) {
+            (Some(id), _) => (&mut services, id),
+            (_, Some(id)) => (&mut capable, id),
+            _ => continue,
+        };
+        if alive {
+            set.insert(id.to_string());
+        } else {
+            set.remove(id);
+        }
+    }
+    // Tokens that arrived with the last service's are read too.
+    while let Ok((key, alive)) = rx.try_recv() {
+        if let Some(id) = key.strip_prefix("pac/rendezvous/") {
+            if alive {
+                capable.insert(id.to_string());
+            }
+        }
+    }
+    services.is_subset(&capable)
+}
+
+/// The connection settings of one hosted run. With a `rendezvous` (the Instantiate's: where
+/// the run's own orchestrator session listens), connect there only and listen on the
+/// service's address at port 0: the run's sessions meet each other through it and no other
+/// session. Without, connect where the service connects and to the service itself (whose
+/// gossip introduces the run's session to the others), listening the same way (the service's
+/// own session holds its port). A service of a Zenoh configuration file or of client mode
+/// ignores a rendezvous: its runs must use the transport and routers it was given.
+pub fn run_args(service: &ZenohArgs, run: &str, rendezvous: &[String]) -> ZenohArgs {
     let listen = if service.listen.is_empty() {
         crate::default_listen(&service.connect)
     } else {
@@ -32,15 +120,20 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
             })
             .collect()
     };
-    let mut connect = service.connect.clone();
-    // A port-0 listener has no address to dial; gossip through the hub introduces the run.
-    connect.extend(
-        service
-            .listen
-            .iter()
-            .filter(|e| !e.ends_with(":0"))
-            .cloned(),
-    );
+    let connect = if takes_rendezvous(service) && !rendezvous.is_empty() {
+        rendezvous.to_vec()
+    } else {
+        let mut connect = service.connect.clone();
+        // A port-0 listener has no address to dial; gossip through the hub introduces the run.
+        connect.extend(
+            service
+                .listen
+                .iter()
+                .filter(|e| !e.ends_with(":0"))
+                .cloned(),
+        );
+        connect
+    };
     ZenohArgs {
         run: run.to_string(),
         listen,
@@ -51,11 +144,13 @@ pub fn run_args(service: &ZenohArgs, run: &str) -> ZenohArgs {
     }
 }
 
-/// The `loop_slot` of an Instantiate (field 13), read without the rest of it.
+/// The hosting hints of an Instantiate (fields 13 and 14), read without the rest of it.
 #[derive(Clone, PartialEq, prost::Message)]
-struct SlotOf {
+struct HostingOf {
     #[prost(uint32, tag = "13")]
     loop_slot: u32,
+    #[prost(string, repeated, tag = "14")]
+    rendezvous: Vec<String>,
 }
 
 /// How many recent run ids a service remembers, so that the Instantiate a run repeats until
@@ -81,6 +176,9 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
     };
     let mut link = Link::open(&service_args, role)?;
     link.subscribe_any_run(&format!("pac/*/{}/instantiate", role.name()))?;
+    if takes_rendezvous(args) {
+        link.declare_token(&rendezvous_token(role))?;
+    }
     link.declare_token(&service_token(role))?;
     let allowed = crate::affinity::allowed_cpus();
     let mut hosted: HashSet<String> = HashSet::new();
@@ -109,10 +207,9 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
         // A run's three participants on one CPU, runs at once on different ones (a sweep's
         // jobs): the Instantiate's slot says which. Undecodable, it is the participant's to
         // refuse; it is hosted unpinned.
-        let cpu = wire::decode::<SlotOf>(&payload)
-            .ok()
-            .and_then(|m| crate::affinity::slot_cpu_among(m.loop_slot, &allowed));
-        host(&program, role, &run_args(args, run), cpu);
+        let hints = wire::decode::<HostingOf>(&payload).unwrap_or_default();
+        let cpu = crate::affinity::slot_cpu_among(hints.loop_slot, &allowed);
+        host(&program, role, &run_args(args, run, &hints.rendezvous), cpu);
     }
 }
 

@@ -67,6 +67,7 @@ pub(super) fn drive<P: FnMut(u64)>(
     // resumed run sends each its state); the recording holds it without states.
     let base = wire::Instantiation {
         loop_slot: args.loop_slot.map_or(0, |slot| slot.saturating_add(1)),
+        rendezvous: args.rendezvous.clone(),
         ..instantiation(run, scenario, gains)
     };
     let messages = plan.messages(&base);
@@ -120,7 +121,7 @@ fn subscribe(link: &mut Link, run: &str, plan: &Plan) -> Result<Subscribed, Runt
     link.watch_liveliness(&keys::alive_any(run))?;
     link.watch_liveliness(&keys::subscribed_any(run))?;
     // The services: one that appears while its role waits is sent the Instantiate at once.
-    link.watch_liveliness("pac/services/**")?;
+    link.watch_services("pac/services/**")?;
     // Every key of the run but the per-step `out` keys (a subscription there would bring
     // every step's messages back to the orchestrator): their consumers audit those.
     let audit = link.audit(&[
@@ -189,7 +190,7 @@ fn instantiate(
                     let id = id.to_string();
                     link.put_to(&key, m, &id)?
                 }
-                None => link.put(&key, m)?,
+                None => link.put_unaddressed(&key, m)?,
             }
         }
         let unclaimed: Vec<Role> = waiting

@@ -49,9 +49,18 @@ pub enum Participants {
     /// Attach to participants started elsewhere, through these Zenoh settings.
     Remote(ZenohArgs),
     /// Ask running participant services (`plant serve` …) for an instance each; the run id in
-    /// the settings must be unique to this run. With a session, the run goes over it (a
-    /// sweep's runs share one: `runtime::Link::on_session`); without, over one of its own.
-    Services(ZenohArgs, Option<runtime::Session>),
+    /// the settings must be unique to this run. With sessions, the run goes over them (a
+    /// sweep's runs share them: `runtime::Link::on_session`); without, over one of its own.
+    Services(ZenohArgs, Option<SweepSessions>),
+}
+
+/// The sessions a sweep's run goes over: the sweep's, which reaches the services, and its
+/// job's rendezvous if it has one (a session that listens at the Instantiate's `rendezvous`
+/// and that only the job's runs join: `sweep::job_rendezvous`).
+#[derive(Debug, Clone)]
+pub struct SweepSessions {
+    pub services: runtime::Session,
+    pub rendezvous: Option<runtime::Session>,
 }
 
 /// Outcome of a distributed run.
@@ -292,9 +301,13 @@ pub fn run_planned(
     };
     let opening = std::time::Instant::now();
     let mut link = match participants {
-        Participants::Services(_, Some(session)) => {
-            Link::on_session(session, &args, Role::Orchestrator)
-        }
+        Participants::Services(_, Some(sessions)) => match &sessions.rendezvous {
+            Some(job) => Link::on_session(job, &args, Role::Orchestrator).map(|mut link| {
+                link.reach_services_on(&sessions.services);
+                link
+            }),
+            None => Link::on_session(&sessions.services, &args, Role::Orchestrator),
+        },
         _ => Link::open(&args, Role::Orchestrator),
     }
     .map_err(OrchestratorError::Runtime)?;
@@ -389,5 +402,6 @@ pub(crate) fn instantiation(run: &str, scenario: &Scenario, gains: &Gains) -> In
         checkpoint_every: 0,
         resume: None,
         loop_slot: 0,
+        rendezvous: Vec::new(),
     }
 }

@@ -24,6 +24,7 @@ fn instantiation() -> Instantiation {
         checkpoint_every: 0,
         resume: None,
         loop_slot: 0,
+        rendezvous: Vec::new(),
     }
 }
 

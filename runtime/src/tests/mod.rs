@@ -1,7 +1,8 @@
+mod rendezvous;
 mod shared;
 mod tags;
 
-use crate::{default_listen, run_args, ZenohArgs};
+use crate::{default_listen, run_args, SessionMode, ZenohArgs};
 
 fn strings(items: &[&str]) -> Vec<String> {
     items.iter().map(|s| s.to_string()).collect()
@@ -52,7 +53,7 @@ fn hosted_runs_do_not_dial_a_port_zero_listener() {
         listen: strings(&["tcp/127.0.0.1:0"]),
         ..ZenohArgs::default()
     };
-    let hosted = run_args(&service, "r1");
+    let hosted = run_args(&service, "r1", &[]);
     assert_eq!(hosted.run, "r1");
     assert_eq!(hosted.connect, ["tcp/127.0.0.1:7447"]);
     assert_eq!(hosted.listen, ["tcp/127.0.0.1:0"]);
@@ -60,7 +61,37 @@ fn hosted_runs_do_not_dial_a_port_zero_listener() {
         listen: strings(&["tcp/127.0.0.1:7447"]),
         ..ZenohArgs::default()
     };
-    assert_eq!(run_args(&hub, "r2").connect, ["tcp/127.0.0.1:7447"]);
+    assert_eq!(run_args(&hub, "r2", &[]).connect, ["tcp/127.0.0.1:7447"]);
+}
+
+#[test]
+fn a_rendezvous_replaces_the_services_mesh_unless_the_service_has_its_own_transport() {
+    let rendezvous = strings(&["tcp/127.0.0.1:40001"]);
+    let service = ZenohArgs {
+        connect: strings(&["tcp/127.0.0.1:7447"]),
+        listen: strings(&["tcp/127.0.0.1:0"]),
+        ..ZenohArgs::default()
+    };
+    let hosted = run_args(&service, "r1", &rendezvous);
+    assert_eq!(hosted.connect, rendezvous);
+    assert_eq!(hosted.listen, ["tcp/127.0.0.1:0"]);
+    let configured = ZenohArgs {
+        zenoh_config: Some("secure.json5".into()),
+        ..service.clone()
+    };
+    assert_eq!(
+        run_args(&configured, "r1", &rendezvous).connect,
+        ["tcp/127.0.0.1:7447"]
+    );
+    let client = ZenohArgs {
+        mode: SessionMode::Client,
+        listen: Vec::new(),
+        ..service
+    };
+    assert_eq!(
+        run_args(&client, "r1", &rendezvous).connect,
+        ["tcp/127.0.0.1:7447"]
+    );
 }
 
 /// What a service hands its child participant parses back to the same options.
@@ -75,7 +106,7 @@ fn connection_options_survive_the_trip_through_a_command_line() {
         run: "r7".into(),
         connect: strings(&["tcp/127.0.0.1:7447", "tcp/10.0.0.2:7447"]),
         listen: strings(&["tcp/127.0.0.1:0"]),
-        mode: crate::SessionMode::Client,
+        mode: SessionMode::Client,
         zenoh_config: Some("/etc/pac/plant.json5".into()),
         timeout: 12.5,
         step_timeout: 0.25,
@@ -86,6 +117,7 @@ fn connection_options_survive_the_trip_through_a_command_line() {
         protocol_version: 99,
         open_before_scouted: false,
         loop_slot: None,
+        rendezvous: Vec::new(),
     };
     let mut argv = vec!["plant".to_string()];
     argv.extend(given.to_args());
