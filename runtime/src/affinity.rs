@@ -63,6 +63,31 @@ pub struct CpuNotAllowed {
     pub allowed: Vec<usize>,
 }
 
+/// Lets every thread of this process run on any CPU again, once its loop has ended: a
+/// participant's teardown (its unit's, its Zenoh session's close) then need not share the loop
+/// CPU with the next run a sweep job starts there (hosted runs overlap it with the next run's
+/// start). The kernel keeps the set within what the process's cgroup allows. Best effort: a
+/// thread it cannot move stays where it is.
+pub fn release_loop_cpu() {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return;
+    };
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within it, and
+    // sched_setaffinity only reads size_of::<cpu_set_t>() bytes of it.
+    unsafe {
+        let mut every: libc::cpu_set_t = std::mem::zeroed();
+        for c in 0..libc::CPU_SETSIZE as usize {
+            libc::CPU_SET(c, &mut every);
+        }
+        for tid in tasks
+            .flatten()
+            .filter_map(|t| t.file_name().to_str()?.parse::<libc::pid_t>().ok())
+        {
+            let _ = libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &every);
+        }
+    }
+}
+
 /// The CPUs this process may run on, ascending (empty if the system does not say).
 pub fn allowed_cpus() -> Vec<usize> {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity writes at most

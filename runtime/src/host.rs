@@ -250,6 +250,7 @@ pub fn step_to_end(
             .map_err(|f| fail(&mut link, k, f))?;
     }
     link.wait_terminate()?;
+    crate::affinity::release_loop_cpu();
     unit.terminate()?;
     link.close();
     Ok(())
