@@ -85,9 +85,9 @@ pub struct Link {
     session: Session,
     /// Whether closing the link closes the session ([`Link::on_session`]: not).
     owns_session: bool,
-    /// The services' session, when the run goes over a session that only its own participants
-    /// join ([`Link::reach_services_on`]): unaddressed Instantiates also go there, and the services'
-    /// tokens are watched there.
+    /// The services' session, when the run goes over a session that only its own
+    /// participants join ([`Link::reach_services_on`]): unaddressed Instantiates also go
+    /// there, and the services' tokens are watched there.
     services: Option<Session>,
     run: String,
     role: Role,
@@ -162,8 +162,8 @@ impl Link {
 
     /// Reaches the participant services through `services` as well: a run whose own session
     /// (this link's) only its participants join, where the services would not hear it. Its
-    /// unaddressed Instantiates go out on both ([`Link::put_unaddressed`]) and the services' tokens
-    /// are watched there ([`Link::watch_services`]).
+    /// unaddressed Instantiates go out on both ([`Link::put_unaddressed`]) and the services'
+    /// tokens are watched there ([`Link::watch_services`]).
     pub fn reach_services_on(&mut self, services: &Session) {
         self.services = Some(services.clone());
     }
