@@ -36,9 +36,13 @@ fn takes_rendezvous(service: &ZenohArgs) -> bool {
     service.zenoh_config.is_none() && service.mode == crate::SessionMode::Peer
 }
 
+/// How long the services' tokens must pause before [`services_take_rendezvous`] decides.
+const QUIET: Duration = Duration::from_millis(200);
+
 /// Whether the participant services that `session` reaches all host runs at a rendezvous:
-/// waits up to `wait` until a service of each role is seen (false if not), then compares
-/// their [`service_token`]s with their [`rendezvous_token`]s (declared first, so seen first).
+/// waits up to `wait` until a service of each role is seen (false if not) and the tokens
+/// pause for 200 ms, then compares their [`service_token`]s with their
+/// [`rendezvous_token`]s (declared first, so seen first).
 pub fn services_take_rendezvous(session: &zenoh::Session, wait: Duration) -> bool {
     let (tx, rx) = std::sync::mpsc::channel();
     let watch = |key: &'static str| {
@@ -68,12 +72,29 @@ pub fn services_take_rendezvous(session: &zenoh::Session, wait: Duration) -> boo
             services.iter().any(|s| s.starts_with(&prefix))
         })
     };
-    while !every_role(&services) {
-        let Some(left) = deadline.checked_duration_since(Instant::now()) else {
-            return false;
+    // Until a service of each role is seen, then until the tokens pause for QUIET: a session
+    // that joins hands over the tokens it knows in several messages, so the first service of
+    // each role can arrive before a second one of some role.
+    let mut quiet_since: Option<Instant> = None;
+    loop {
+        let now = Instant::now();
+        if quiet_since.is_none() && every_role(&services) {
+            quiet_since = Some(now);
+        }
+        let wait = match quiet_since {
+            Some(since) => match (since + QUIET).checked_duration_since(now) {
+                Some(left) => left,
+                None => break,
+            },
+            None => match deadline.checked_duration_since(now) {
+                Some(left) => left,
+                None => return false,
+            },
         };
-        let Ok((key, alive)) = rx.recv_timeout(left) else {
-            return false;
+        let (key, alive) = match rx.recv_timeout(wait) {
+            Ok(item) => item,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) if quiet_since.is_some() => break,
+            Err(_) => return false,
         };
         let (set, id) = match (
             key.strip_prefix("pac/services/"),
@@ -85,16 +106,13 @@ pub fn services_take_rendezvous(session: &zenoh::Session, wait: Duration) -> boo
         };
         if alive {
             set.insert(id.to_string());
+            // Something new: wait another QUIET for more (not past `wait`: services that
+            // keep coming and going do not hold the sweep).
+            if quiet_since.is_some() && Instant::now() < deadline {
+                quiet_since = Some(Instant::now());
+            }
         } else {
             set.remove(id);
-        }
-    }
-    // Tokens that arrived with the last service's are read too.
-    while let Ok((key, alive)) = rx.try_recv() {
-        if let Some(id) = key.strip_prefix("pac/rendezvous/") {
-            if alive {
-                capable.insert(id.to_string());
-            }
         }
     }
     services.is_subset(&capable)
