@@ -219,11 +219,9 @@ pub fn run_cases(
 const SERVICES_WAIT: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// Whether the sweep's own settings allow a rendezvous: a plain peer, as the services that
-/// take one (`runtime::service`), with the services' hub to listen towards.
+/// take one, with the services' hub to listen towards.
 fn takes_rendezvous(args: &ZenohArgs) -> bool {
-    args.zenoh_config.is_none()
-        && args.mode == runtime::SessionMode::Peer
-        && !args.connect.is_empty()
+    runtime::service::takes_rendezvous(args) && !args.connect.is_empty()
 }
 
 /// A session of one job's runs only, and where it listens. In peer mode every session that

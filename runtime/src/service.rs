@@ -30,9 +30,10 @@ pub fn rendezvous_token(role: Role) -> String {
     )
 }
 
-/// Whether a service of these settings hosts runs at a rendezvous: a plain peer (no Zenoh
-/// configuration file, not a client), whose runs may dial any session that listens.
-fn takes_rendezvous(service: &ZenohArgs) -> bool {
+/// Whether a session of these settings may take part in a rendezvous: a plain peer (no Zenoh
+/// configuration file, not a client), whose runs may dial any session that listens. A service
+/// of these settings hosts its runs at the rendezvous an Instantiate names.
+pub fn takes_rendezvous(service: &ZenohArgs) -> bool {
     service.zenoh_config.is_none() && service.mode == crate::SessionMode::Peer
 }
 
