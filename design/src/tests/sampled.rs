@@ -1,0 +1,61 @@
+//! Unit tests of `src/sampled.rs`.
+
+use super::*;
+
+fn rotation(r: f64, angle: f64) -> DMatrix<f64> {
+    let (s, c) = angle.sin_cos();
+    DMatrix::from_row_slice(2, 2, &[r * c, -r * s, r * s, r * c])
+}
+
+#[test]
+fn a_contraction_is_certified_and_an_expansion_is_not() {
+    let stable = vec![(1.0, rotation(0.9, 0.3)), (2.0, rotation(0.95, -0.2))];
+    let maps = LoopMaps {
+        lmi: &stable,
+        grid: &stable,
+        stiffness_step: 1.0,
+    };
+    let c = certify(&maps).unwrap();
+    assert!(c.certified, "{c:?}");
+    assert!(c.contraction < 1.0 && c.spectral_radius < 0.951, "{c:?}");
+    let unstable = vec![(1.0, rotation(0.9, 0.3)), (2.0, rotation(1.01, 0.3))];
+    let maps = LoopMaps {
+        lmi: &unstable,
+        grid: &unstable,
+        stiffness_step: 0.0,
+    };
+    let c = certify(&maps).unwrap();
+    assert!(!c.certified && c.spectral_radius > 1.0 && c.worst_stiffness == 2.0);
+}
+
+#[test]
+fn stable_maps_that_grow_when_switched_are_certified_frozen_only() {
+    // Each is stable (spectral radius 0.5), but alternating them grows: their product has
+    // spectral radius > 1, so no V decreases when k may jump from one to the other.
+    let a = DMatrix::from_row_slice(2, 2, &[0.5, 4.0, 0.0, 0.5]);
+    let b = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 4.0, 0.5]);
+    assert!(spectral_radius(&(&a * &b)) > 1.0);
+    let grid = vec![(1.0, a), (2.0, b)];
+    let switching = LoopMaps {
+        lmi: &grid,
+        grid: &grid,
+        stiffness_step: 1.0,
+    };
+    let c = certify(&switching).unwrap();
+    assert!(!c.certified, "{c:?}");
+    assert!(c.spectral_radius < 1.0);
+    let frozen = LoopMaps {
+        lmi: &grid,
+        grid: &grid,
+        stiffness_step: 0.0,
+    };
+    assert!(certify(&frozen).unwrap().certified);
+}
+
+#[test]
+fn balancing_equalises_rows_and_columns_of_a_badly_scaled_map() {
+    let m = DMatrix::from_row_slice(2, 2, &[0.5, 1e4, 1e-5, 0.5]);
+    let d = balancing(std::slice::from_ref(&m));
+    let s = scaled(&m, &d);
+    assert!((s[(0, 1)] / s[(1, 0)]).abs() < 10.0, "{s}");
+}
