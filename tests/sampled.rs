@@ -64,7 +64,11 @@ fn figure(report: &str, label: &str) -> f64 {
 }
 
 fn design_report(dir: &Path, scenario: &Path) -> String {
-    let o = run(Path::new(BIN), dir, &["design", scenario.to_str().unwrap()]);
+    let o = run(
+        Path::new(BIN),
+        dir,
+        &["design", scenario.to_str().unwrap(), "--limits"],
+    );
     assert!(o.status.success(), "{}", o.stderr);
     o.stdout
 }

@@ -56,6 +56,11 @@ pub const EFFORT_WEIGHT: f64 = 0.35;
 /// "⪯ −ε·I", so the accepted design is strictly inside, not on the boundary.
 pub const LMI_MARGIN: f64 = 1e-6;
 
+/// The strictness margin of a solve at `strictness` (see `crate::with_rising_strictness`).
+fn margin(strictness: i32) -> f64 {
+    LMI_MARGIN * 10f64.powi(strictness)
+}
+
 /// What the pantograph head feels at the contact point, beyond the static stiffness k.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct WireModel {
@@ -282,6 +287,18 @@ pub fn synthesize_controller(
     spec: &LoopSpec,
     grid_points: usize,
 ) -> Result<ControllerDesign, DesignError> {
+    crate::with_rising_strictness(|strictness| {
+        synthesize_controller_with(p, polytope, spec, grid_points, margin(strictness))
+    })
+}
+
+fn synthesize_controller_with(
+    p: &Pantograph,
+    polytope: &Polytope,
+    spec: &LoopSpec,
+    grid_points: usize,
+    lmi_margin: f64,
+) -> Result<ControllerDesign, DesignError> {
     let LoopSpec {
         wire,
         tau,
@@ -320,14 +337,14 @@ pub fn synthesize_controller(
         mu,
         count: prob.var_count(),
     };
-    let eps = DMatrix::identity(n, n) * LMI_MARGIN;
+    let eps = DMatrix::identity(n, n) * lmi_margin;
     lmi_error(
         prob.psd("X > 0", lmi::SymExpr::var(&x).plus_constant(&-&eps)),
         "X > 0",
     )?;
     let mut names = vec!["X > 0".to_string()];
     for (i, m) in scaled.iter().enumerate() {
-        names.extend(add_vertex_lmis(&mut prob, &vars, m, i, alpha, beta)?);
+        names.extend(add_vertex_lmis(&mut prob, &vars, m, i, (alpha, beta), lmi_margin)?);
     }
     prob.add_objective(mu, 1.0);
     let sol = prob.solve().map_err(|source| DesignError::Solve {
@@ -452,11 +469,11 @@ fn add_vertex_lmis(
     vars: &Vars,
     m: &Model,
     i: usize,
-    alpha: f64,
-    beta: f64,
+    (alpha, beta): (f64, f64),
+    lmi_margin: f64,
 ) -> Result<[String; 3], DesignError> {
     let (nv, n) = (vars.count, m.a.nrows());
-    let eps = DMatrix::identity(n, n) * LMI_MARGIN;
+    let eps = DMatrix::identity(n, n) * lmi_margin;
     let closed = |v: &[f64]| &m.a * vars.x(v) + &m.b * vars.y(v);
     let decay = lmi::SymExpr::affine(nv, |v| -(he(&closed(v)) + vars.x(v) * (2.0 * alpha)));
     let decay_name = format!("He(AX+BY) + 2aX < 0, vertex {}", i + 1);
@@ -476,7 +493,7 @@ fn add_vertex_lmis(
     });
     let brl_name = format!("bounded real lemma r -> [lambda, rho u], vertex {}", i + 1);
     let d = n + 1 + m.cz.nrows();
-    let eps_brl = DMatrix::identity(d, d) * LMI_MARGIN;
+    let eps_brl = DMatrix::identity(d, d) * lmi_margin;
     lmi_error(
         prob.psd(brl_name.clone(), brl.plus_constant(&-eps_brl)),
         &brl_name,
@@ -594,6 +611,7 @@ fn solve_instrumented(
     a_s: &DMatrix<f64>,
     c_s: &DMatrix<f64>,
     gamma: f64,
+    lmi_margin: f64,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>, lmi::Solution), DesignError> {
     let m = c_s.nrows();
     let mut prob = lmi::Problem::new();
@@ -602,7 +620,7 @@ fn solve_instrumented(
     let bound = prob.scalar_var();
     let nv = prob.var_count();
     let wmat = move |v: &[f64]| DMatrix::from_fn(4, m, |i, j| v[wv[i * m + j]]);
-    let eps = DMatrix::identity(4, 4) * LMI_MARGIN;
+    let eps = DMatrix::identity(4, 4) * lmi_margin;
     let solve_err = |source: lmi::LmiError, name: &str| DesignError::Solve {
         design: "observer",
         lmi: name.into(),
@@ -665,6 +683,19 @@ pub fn synthesize_observer(
     gamma: f64,
     force: f64,
 ) -> Result<ObserverDesign, DesignError> {
+    crate::with_rising_strictness(|strictness| {
+        synthesize_observer_with(p, polytope, sensors, gamma, force, margin(strictness))
+    })
+}
+
+fn synthesize_observer_with(
+    p: &Pantograph,
+    polytope: &Polytope,
+    sensors: &[Sensor],
+    gamma: f64,
+    force: f64,
+    lmi_margin: f64,
+) -> Result<ObserverDesign, DesignError> {
     let kin: Vec<Sensor> = sensors
         .iter()
         .copied()
@@ -681,7 +712,7 @@ pub fn synthesize_observer(
     let cs_raw = &c * &ti;
     let s = DVector::from_fn(m, |i, _| 1.0 / cs_raw.row(i).norm().max(f64::MIN_POSITIVE));
     let (a_s, c_s) = (&tm * &a * &ti, diag(&s) * &cs_raw);
-    let (ps, w, sol) = solve_instrumented(&a_s, &c_s, gamma)?;
+    let (ps, w, sol) = solve_instrumented(&a_s, &c_s, gamma, lmi_margin)?;
     let ps_inv = spd_inverse(&ps).ok_or_else(|| {
         DesignError::Check(Check {
             design: "observer",

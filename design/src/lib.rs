@@ -4,6 +4,7 @@
 pub mod catenary_aware;
 pub mod controller;
 mod linalg;
+pub mod loop_map;
 pub mod observer;
 pub mod reach;
 pub mod receptance;
@@ -18,7 +19,7 @@ use protocol::scenario::{ControlMethod, ObserverForm};
 use protocol::Scenario;
 
 pub use controller::ControllerDesign;
-pub use lmi::blas_kernel;
+pub use lmi::{blas_kernel, single_threaded_blas};
 pub use observer::ObserverDesign;
 pub use report::DesignReport;
 

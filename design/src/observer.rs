@@ -36,19 +36,13 @@ pub struct ObserverDesign {
     /// max over the grid of λ_max((A−LC)ᵀP + P(A−LC) + 2γP) in scaled coordinates: < 0 certifies
     /// decay rate γ at every frozen k of the grid.
     pub grid_lmi_margin: f64,
-    /// Largest eigenvalue modulus of the error dynamics over the grid, 1/s: sets how finely the
-    /// sampled-data observer must integrate (see `substeps`).
+    /// Largest eigenvalue modulus of the error dynamics over the grid, 1/s (how stiff the
+    /// observer's ODE is: explicit RK4 would need h·|λ|max substeps per step).
     pub fastest_mode: f64,
     pub grid_points: usize,
 }
 
 impl ObserverDesign {
-    /// RK4 substeps per communication step h so that h·|λ|max per substep stays ≤ 1 (RK4 is
-    /// stable to 2.78 on the negative real axis and accurate well inside it).
-    pub fn substeps(&self, h: f64) -> u32 {
-        (h * self.fastest_mode).ceil().clamp(1.0, 1e6) as u32
-    }
-
     /// Whether the decay rate γ holds on the whole grid (always true for the normalised form).
     pub fn grid_certified(&self) -> bool {
         self.grid_lmi_margin < 0.0

@@ -253,6 +253,8 @@ pub struct Problem {
     objective: Vec<(usize, f64)>,
     /// The solver's iteration limit (Clarabel's default when None).
     max_iterations: Option<u32>,
+    time_limit: Option<f64>,
+    tolerance: Option<f64>,
 }
 
 /// Clarabel's data of a problem: the constraint matrix A, the vector b, the cones.
@@ -266,6 +268,17 @@ impl Problem {
     /// Caps the solver's iterations: a problem that needs more is reported unsolved.
     pub fn max_iterations(&mut self, n: u32) {
         self.max_iterations = Some(n);
+    }
+
+    /// The solver's gap and feasibility tolerance (default [`TOLERANCE`]), for a problem whose
+    /// solution is judged by an a-posteriori check with room to spare.
+    pub fn tolerance(&mut self, tolerance: f64) {
+        self.tolerance = Some(tolerance);
+    }
+
+    /// Stop the solver after this many seconds (it then reports a numerical failure).
+    pub fn time_limit(&mut self, seconds: f64) {
+        self.time_limit = Some(seconds);
     }
 
     /// A new n×n symmetric matrix variable.
@@ -349,15 +362,18 @@ impl Problem {
         if let Some(n) = self.max_iterations {
             builder.max_iter(n);
         }
+        if let Some(t) = self.time_limit {
+            builder.time_limit(t);
+        }
         let settings = builder
             .verbose(false)
             // Our cones are small and dense: a chordal decomposition only costs analysis time.
             .chordal_decomposition_enable(false)
             // 1e-7 rather than 1e-8 saves iterations; acceptance is decided by the caller's
             // a-posteriori checks, not by the solver's tolerance.
-            .tol_gap_abs(TOLERANCE)
-            .tol_gap_rel(TOLERANCE)
-            .tol_feas(TOLERANCE)
+            .tol_gap_abs(self.tolerance.unwrap_or(TOLERANCE))
+            .tol_gap_rel(self.tolerance.unwrap_or(TOLERANCE))
+            .tol_feas(self.tolerance.unwrap_or(TOLERANCE))
             .build()
             .map_err(|e| LmiError::Setup {
                 message: e.to_string(),
@@ -424,8 +440,9 @@ impl Problem {
     }
 }
 
-/// OpenBLAS threads degrade accuracy and speed on these tiny dense problems (ERRATA 13).
-fn single_threaded_blas() {
+/// OpenBLAS threads degrade accuracy and speed on these tiny dense problems (ERRATA 13). A
+/// program calls this before its first solve, and before it solves on two threads at once.
+pub fn single_threaded_blas() {
     static ONCE: Once = Once::new();
     extern "C" {
         fn openblas_set_num_threads(n: std::ffi::c_int);

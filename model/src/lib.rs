@@ -8,6 +8,7 @@
 pub mod build;
 pub mod catenary;
 pub mod contact;
+pub mod discrete;
 pub mod error;
 pub mod fe;
 pub mod fmi;

@@ -62,7 +62,7 @@ pub fn run(args: &ZenohArgs) -> Result<(), RuntimeError> {
             &inst.scenario,
             polytope,
             inst.observer,
-            inst.observer_substeps,
+            inst.observer_integration,
         )
     })?;
     let mut hosted = Hosted {

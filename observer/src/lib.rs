@@ -12,21 +12,32 @@
 //! # Sampled-data form
 //!
 //! The observer is a continuous-time filter fed with samples. At t_k it receives y_k, k_k and
-//! the force u_k−1 that was held over [t_k−1, t_k), and completes that interval: one RK4 step
-//! of the observer ODE from ẑ_k−1 with u_k−1 held and the measurement (y, k) interpolated
-//! linearly between the samples k−1 and k (first-order hold). The result ẑ_k is its output at
-//! t_k, so ẑ_k already uses y_k; `do_step(k)` commits it. Reconstructing the measurement between
-//! samples, rather than holding the innovation, keeps the estimate within round-off-level
-//! differences of the continuous observer; the only sampling effect left in the loop is the
-//! zero-order hold of u that the actuator imposes.
+//! the force u_k−1 that was held over [t_k−1, t_k), and completes that interval from ẑ_k−1
+//! with u_k−1 held and the measurements (y, the readings) interpolated linearly between the
+//! samples k−1 and k (first-order hold). The result ẑ_k is its output at t_k, so ẑ_k already
+//! uses y_k; `do_step(k)` commits it. Reconstructing the measurement between samples, rather
+//! than holding the innovation, keeps the estimate close to the continuous observer; the only
+//! sampling effect left in the loop is the zero-order hold of u that the actuator imposes.
+//!
+//! The interval is integrated exactly ([`ObserverIntegration::Exact`]): with the stiffness
+//! frozen at the step's mean (k_k−1 + k_k)/2 the observer is linear and time-invariant over the
+//! step and its input affine in time, so one matrix exponential gives ẑ_k
+//! ([`plant_model::discrete::AffineInputStep`]). Its cost does not grow with L: a small γ makes
+//! the observer fast, which explicit RK4 could only follow with thousands of substeps. The
+//! instrumented form has no stiffness in it, and its exponential is computed once.
+//! Recordings of protocol version 3 and earlier ran `substeps` RK4 steps with the stiffness
+//! interpolated too ([`ObserverIntegration::Rk4`]); they replay with it.
 
-use nalgebra::Vector4;
+use nalgebra::{Matrix4, Vector4};
+use plant_model::discrete::AffineInputStep;
 use plant_model::integrator::rk4_step;
 use plant_model::{Pantograph, Polytope};
 use protocol::lifecycle::Lifecycle;
 use protocol::scenario::Sensor;
 use protocol::signals::{ObserverInput, Readings};
-use protocol::{Actuator, CoSimulation, ObserverGains, Scenario, Snapshot, StepError};
+use protocol::{
+    Actuator, CoSimulation, ObserverGains, ObserverIntegration, Scenario, Snapshot, StepError,
+};
 
 pub mod host;
 
@@ -38,7 +49,9 @@ pub struct Observer {
     gains: ObserverGains,
     k0: f64,
     h: f64,
-    substeps: u32,
+    integration: ObserverIntegration,
+    /// The instrumented form's exact step (its dynamics do not depend on the stiffness).
+    constant_step: Option<AffineInputStep>,
     step: u64,
     /// ẑ at the last committed communication point (ẑ_k−1 while at step k).
     estimate: Vector4<f64>,
@@ -59,21 +72,28 @@ pub struct Observer {
 }
 
 impl Observer {
-    /// Instantiates the observer from its part of the scenario and the design's gains.
-    /// `substeps`: RK4 steps per communication step (at least 1).
+    /// Instantiates the observer from its part of the scenario, the design's gains and the
+    /// integration the run executes.
     pub fn new(
         scenario: &Scenario,
         polytope: Polytope,
         gains: ObserverGains,
-        substeps: u32,
+        integration: ObserverIntegration,
     ) -> Observer {
-        Observer {
+        let integration = match integration {
+            ObserverIntegration::Rk4 { substeps } => ObserverIntegration::Rk4 {
+                substeps: substeps.max(1),
+            },
+            exact => exact,
+        };
+        let mut observer = Observer {
             pantograph: Pantograph::from_config(&scenario.pantograph),
             polytope,
             gains,
             k0: scenario.nominal_stiffness(polytope.k_min, polytope.k_max),
             h: scenario.simulation.step,
-            substeps: substeps.max(1),
+            integration,
+            constant_step: None,
             step: 0,
             estimate: Vector4::from(scenario.observer.initial_estimate),
             last_force: 0.0,
@@ -90,7 +110,26 @@ impl Observer {
             actuator: Actuator::of(scenario, scenario.initial_actuator_force()),
             instrumented: matches!(gains, ObserverGains::Instrumented(_)),
             pending: None,
+        };
+        if let (ObserverGains::Instrumented(cols), ObserverIntegration::Exact) =
+            (&gains, integration)
+        {
+            let f = observer.instrumented_matrix(cols);
+            observer.constant_step = Some(AffineInputStep::new(&f, observer.h));
         }
+        observer
+    }
+
+    /// The matrix F of a right-hand side f(z) = F·z + g (f evaluated with every input at 0).
+    fn matrix_of(f: impl Fn(&Vector4<f64>) -> Vector4<f64>) -> Matrix4<f64> {
+        Matrix4::from_columns(&[0, 1, 2, 3].map(|i| f(&Vector4::ith(i, 1.0))))
+    }
+
+    /// The instrumented form's dynamics matrix A(0) − Σ L_j·C_j.
+    fn instrumented_matrix(&self, cols: &[[f64; 4]; 5]) -> Matrix4<f64> {
+        let zero = [0.0; protocol::scenario::MAX_SENSORS];
+        let len = self.sensors.len();
+        Self::matrix_of(|z| self.instrumented_derivative(z, cols, 0.0, &zero[..len], 0.0))
     }
 
     /// The kinematic readings' predicted values at ẑ with contact force λ, in
@@ -182,14 +221,20 @@ impl Observer {
             self.last_readings.as_slice(),
             self.input.readings.as_slice(),
         );
+        let len = m0.len().min(m1.len());
+        if let Some(step) = &self.constant_step {
+            let origin = Vector4::zeros();
+            let g0 = self.instrumented_derivative(&origin, cols, y0, &m0[..len], fa);
+            let g1 = self.instrumented_derivative(&origin, cols, y1, &m1[..len], fa);
+            return (step.apply(&self.estimate, &g0, &g1), actuator);
+        }
         let h = self.h;
-        let z = self.integrate(|tau, z| {
+        let z = self.integrate_rk4(|tau, z| {
             let a = tau / h;
             let mut m = [0.0; protocol::scenario::MAX_SENSORS];
             for (i, (x0, x1)) in m0.iter().zip(m1).enumerate() {
                 m[i] = x0 + a * (x1 - x0);
             }
-            let len = m0.len().min(m1.len());
             self.instrumented_derivative(z, cols, y0 + a * (y1 - y0), &m[..len], fa)
         });
         (z, actuator)
@@ -205,17 +250,28 @@ impl Observer {
         let (y1, k1) = (self.input.force, self.input.stiffness);
         let u = self.input.previous_actuation;
         let h = self.h;
+        if self.integration == ObserverIntegration::Exact {
+            let k = 0.5 * (k0 + k1);
+            let f = Self::matrix_of(|z| self.derivative(z, 0.0, k, 0.0));
+            let origin = Vector4::zeros();
+            let (g0, g1) = (
+                self.derivative(&origin, y0, k, u),
+                self.derivative(&origin, y1, k, u),
+            );
+            return AffineInputStep::new(&f, h).apply(&self.estimate, &g0, &g1);
+        }
         // First-order hold of the measurement between the samples (tau in [0, h]).
-        self.integrate(|tau, z| {
+        self.integrate_rk4(|tau, z| {
             let a = tau / h;
             self.derivative(z, y0 + a * (y1 - y0), k0 + a * (k1 - k0), u)
         })
     }
 
-    /// ẑ integrated over [t_k−1, t_k] from the committed estimate, `substeps` RK4 steps of ż = f.
+    /// ẑ integrated over [t_k−1, t_k] from the committed estimate, `substeps` RK4 steps of ż = f
+    /// (the integration of older recordings).
     #[inline]
-    fn integrate(&self, f: impl Fn(f64, &Vector4<f64>) -> Vector4<f64>) -> Vector4<f64> {
-        let (h, n) = (self.h, self.substeps);
+    fn integrate_rk4(&self, f: impl Fn(f64, &Vector4<f64>) -> Vector4<f64>) -> Vector4<f64> {
+        let (h, n) = (self.h, self.integration.substeps().max(1));
         let dt = h / n as f64;
         let mut z = self.estimate;
         for j in 0..n {

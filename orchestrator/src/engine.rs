@@ -16,8 +16,8 @@
 //! 6. plant ← u_k, held on [t_k, t_k+1); every participant commits step k (`do_step(k)`): the
 //!    plant integrates to t_k+1 with RK4 (`plant_substeps` per step, stiffness k(s(t)) at every
 //!    stage), observer and controller store ẑ_k, w_k and the measurement of step k. The observer
-//!    integrates each interval with `observer_substeps` RK4 steps, fixed by the design from its
-//!    fastest error mode so that a fast observer stays stable at the communication step.
+//!    integrates each interval exactly (a matrix exponential of its frozen-stiffness ODE,
+//!    `observer/src/lib.rs`), so a fast observer costs what a slow one does.
 //!
 //! At k = 0 the observer outputs its initial estimate and the controller w_0 = 0. Nothing at step
 //! k uses a value of step k+1, and no participant runs ahead of the others.
@@ -95,17 +95,17 @@ pub struct Gains {
     pub polytope: Polytope,
     pub controller: ControllerGains,
     pub observer: ObserverGains,
-    /// RK4 substeps of the observer per communication step (from its fastest mode).
-    pub observer_substeps: u32,
+    /// How the observer integrates a step (exact for a new design; a recording's own).
+    pub observer_integration: protocol::ObserverIntegration,
 }
 
 impl Gains {
-    pub fn of(design: &design::Design, scenario: &Scenario) -> Gains {
+    pub fn of(design: &design::Design) -> Gains {
         Gains {
             polytope: design.polytope,
             controller: design.controller.gains,
             observer: design.observer.gains,
-            observer_substeps: design.observer.substeps(scenario.simulation.step),
+            observer_integration: protocol::ObserverIntegration::Exact,
         }
     }
 }
@@ -146,7 +146,7 @@ impl Engine {
             scenario,
             gains.polytope,
             gains.observer,
-            gains.observer_substeps,
+            gains.observer_integration,
         );
         let mut controller = controller::Controller::new(scenario, gains.controller);
         plant.initialize()?;

@@ -8,6 +8,7 @@ pub mod csv;
 pub mod distributed;
 pub mod engine;
 pub mod plot;
+pub mod progress;
 pub mod recorded;
 pub mod recording;
 pub mod reference;
@@ -166,7 +167,7 @@ impl Prepared {
         let report = design::DesignReport::new(&path.display().to_string(), &scenario, &design);
         Prepared {
             path: path.to_path_buf(),
-            gains: Gains::of(&design, &scenario),
+            gains: Gains::of(&design),
             design_json: report.to_json(),
             scenario,
             design: Some(design),

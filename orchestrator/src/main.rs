@@ -78,6 +78,9 @@ fn main() -> ExitCode {
         Command::RingNode(_) => runtime::configure_loop_process(),
         _ => runtime::configure_process(),
     }
+    // The controller and observer are solved side by side: OpenBLAS must not add threads of its
+    // own to theirs (docs/decisions/007-sampled-certificate.md).
+    design::single_threaded_blas();
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

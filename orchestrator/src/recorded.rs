@@ -38,7 +38,7 @@ pub struct ResolveCheck {
     pub controller: f64,
     /// ‖ΔL‖∞ / ‖L‖∞ over every observer gain.
     pub observer: f64,
-    /// Whether the polytope and the observer's substeps are the same.
+    /// Whether the polytope and the observer's integration are the same.
     pub structure_equal: bool,
     /// Why the re-solve failed, if it did (its a-posteriori checks included).
     pub failed: Option<String>,
@@ -81,7 +81,7 @@ impl ResolveCheck {
                     if self.structure_equal {
                         ""
                     } else {
-                        "; polytope or observer substeps DIFFER"
+                        "; polytope or observer integration DIFFER"
                     },
                 );
             }
@@ -130,7 +130,7 @@ pub fn compare(recorded: &Gains, resolved: &Gains) -> (f64, f64, bool) {
         f64::INFINITY
     };
     let structure = recorded.polytope == resolved.polytope
-        && recorded.observer_substeps == resolved.observer_substeps;
+        && recorded.observer_integration == resolved.observer_integration;
     (controller, observer, structure)
 }
 
@@ -155,7 +155,7 @@ pub fn gains_of(i: &Instantiation) -> Gains {
         polytope: plant::Polytope::new(i.k_min, i.k_max),
         controller: i.controller,
         observer: i.observer,
-        observer_substeps: i.observer_substeps,
+        observer_integration: i.observer_integration,
     }
 }
 
@@ -179,7 +179,7 @@ pub fn prepare(
     match (&resolved, &recorded) {
         (Err(e), _) => check.failed = Some(e.to_string()),
         (Ok(d), Some(r)) => {
-            let (c, o, s) = compare(r, &Gains::of(d, scenario));
+            let (c, o, s) = compare(r, &Gains::of(d));
             check.controller = c;
             check.observer = o;
             check.structure_equal = s;

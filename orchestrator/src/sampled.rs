@@ -1,36 +1,31 @@
 //! The sampled loop's certificate for a scenario's step h: the one-step maps of the loop the
-//! engine executes, on the design model, certified by [`design::sampled::certify`].
+//! participants execute, on the design model, certified by [`design::sampled::certify`].
 //!
-//! The map of one communication step is taken from the engine itself ([`Engine::advance`]):
-//! the loop is affine in its state at a fixed stiffness, so central differences of one step
-//! give its matrix to rounding. The plant in the loop is the design model whatever the
-//! scenario's fidelity: the lumped pantograph on a constant stiffness k (bilateral contact,
-//! the scenario's actuator, no sensor noise). A spatial map or a finite-element line is
-//! certified through its design bounds only; saturation and contact loss are not covered.
+//! The maps are built in closed form from the parts ([`design::loop_map`]): the plant's exact
+//! zero-order hold, the observer's exponential step, the controller's law. The plant in the
+//! loop is the design model whatever the scenario's fidelity: the lumped pantograph on a
+//! constant stiffness k (bilateral contact, the scenario's actuator, no sensor noise). A
+//! spatial map or a finite-element line is certified through its design bounds only;
+//! saturation and contact loss are not covered. The unit tests check the maps against central
+//! differences of the engine's own step.
 
 use nalgebra::DMatrix;
 
-use protocol::scenario::{CatenaryConfig, CatenaryModel, ContactModel};
-use protocol::{Scenario, StepError};
+use design::loop_map::{LoopMap, LoopParts};
+use design::sampled::{Method, SdpBound, SDP_BOUND};
+use protocol::Scenario;
 
-use crate::engine::{Engine, Gains, States};
+use crate::engine::Gains;
+use crate::progress::Watch;
 use crate::OrchestratorError;
 
-/// Stiffness points whose maps go into the LMI (vertices and interior points, evenly spaced).
-const LMI_POINTS: usize = 5;
-/// Stiffness points of the a-posteriori check and of the spectral radius (the LMI's points
-/// are among them).
+/// Stiffness nodes of the grid (P's nodes; the maps between consecutive nodes are checked too).
 const GRID_POINTS: usize = 41;
-/// The bisections stop growing h where the observer needs more RK4 substeps per step than
-/// this (its fastest mode × h): each map then costs seconds (γ = 10 needs 4 282 per ms).
-const MAX_SUBSTEPS: u32 = 20_000;
-/// Largest step the bisections look at, s (100 × the paper's; beyond it the observer's RK4
-/// substeps, which grow with h, make each map expensive).
+/// Largest step the bisections look at, s (100 × the paper's).
 const MAX_STEP: f64 = 0.1;
-/// Largest loop state the LMI is solved for. The paper's loop has 14 states (0.8 s per solve
-/// here); the instrumented catenary-aware loop has 26 and one solve took 70–86 s, so beyond
-/// this only the spectral radius is computed and the loop is reported as not certified.
-pub const MAX_LMI_STATES: usize = 16;
+/// Most certificates one bisection computes: from the scenario's step it halves at most
+/// 6 times or doubles up to [`MAX_STEP`], then narrows to 1 % (about 7 more).
+const MAX_BISECTION_CHECKS: usize = 40;
 
 /// The loop's certificate at the scenario's step, and the largest certified step if asked.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,22 +41,23 @@ pub struct LoopCertificate {
 impl LoopCertificate {
     pub fn to_text(&self) -> String {
         let c = &self.certificate;
+        let how = match c.method {
+            Some(Method::Lyapunov) => "Lyapunov equations",
+            Some(Method::Sdp) => "SDP",
+            None => "",
+        };
         let verdict = match (c.certified, c.attempted) {
-            (true, _) => format!("certified, Lyapunov contraction {:.6}", c.contraction),
+            (true, _) => format!("certified, Lyapunov contraction {:.6} ({how})", c.contraction),
             (false, true) if c.contraction.is_finite() => {
                 format!("NOT certified, Lyapunov contraction {:.6}", c.contraction)
             }
             (false, true) => "NOT certified, no Lyapunov function found".to_string(),
-            (false, false) => format!(
-                "NOT certified (the LMI is solved for loops of at most {MAX_LMI_STATES} states \
-                 only; this one has {})",
-                c.states
-            ),
+            (false, false) => "NOT certified, a frozen-stiffness loop is unstable".to_string(),
         };
         let mut s = format!(
-            "sampled loop (h = {} s, design model, {GRID_POINTS} stiffness points): {verdict}; \
-             spectral radius {:.6} (worst at k = {:.0} N/m)\n",
-            self.step, c.spectral_radius, c.worst_stiffness
+            "sampled loop (h = {} s, design model, {} states, {GRID_POINTS} stiffness points): \
+             {verdict}; spectral radius {:.6} (worst at k = {:.0} N/m)\n",
+            self.step, c.states, c.spectral_radius, c.worst_stiffness
         );
         if let Some(limit) = self.certified_limit {
             s.push_str(&format!("  largest certified step  {limit:.4} s\n"));
@@ -75,150 +71,91 @@ impl LoopCertificate {
     }
 }
 
-fn step_error(path: &std::path::Path, e: StepError) -> OrchestratorError {
-    OrchestratorError::Recording {
-        path: path.to_path_buf(),
-        message: format!("building the sampled loop's one-step map: {e}"),
+/// The parts of the loop a run at step h executes.
+fn parts<'a>(scenario: &'a Scenario, gains: &'a Gains) -> LoopParts<'a> {
+    LoopParts {
+        scenario,
+        polytope: gains.polytope,
+        controller: &gains.controller,
+        observer: &gains.observer,
+        integration: gains.observer_integration,
     }
 }
 
-/// The design model's plant: the scenario's pantograph and actuator on a constant stiffness k.
-fn design_plant(scenario: &Scenario, k: f64, h: f64) -> Scenario {
-    let mut s = scenario.clone();
-    s.catenary = CatenaryConfig {
-        model: CatenaryModel::TwoStiffness,
-        k0: Some(k),
-        v: Some(0.0),
-        span: Some(scenario.catenary.span.unwrap_or(65.0)),
-        map: None,
-        map_data: None,
-        fe: None,
-        fe_data: None,
-        bounds_margin: None,
-        contact: ContactModel::Bilateral,
-    };
-    s.plant = None;
-    // The map is the matrix of an affine map: any operating point gives it; the origin keeps
-    // a scenario's extreme initial state out of it.
-    s.pantograph.initial_state = [0.0; 4];
-    if let Some(sensors) = s.sensors.as_mut() {
-        sensors.noise = None;
-    }
-    s.simulation.step = h;
-    s
+/// The one-step map of the loop at stiffness k and step h (all its coordinates).
+pub fn one_step_map(scenario: &Scenario, gains: &Gains, k: f64, h: f64) -> LoopMap {
+    design::loop_map::one_step_map(&parts(scenario, gains), k, h)
 }
 
-/// Indices of a snapshot that are loop state: all but the step counters and the observer's
-/// two stiffness values (parameters of its scheduled gain, fixed at the point's k).
-fn state_indices(states: &States) -> Vec<(usize, usize)> {
-    let mut v = Vec::new();
-    for (role, snapshot) in states.iter().enumerate() {
-        for i in 1..snapshot.len() {
-            let stiffness = role == 1 && (i == 6 || i == 8);
-            if !stiffness {
-                v.push((role, i));
-            }
-        }
-    }
-    v
-}
-
-/// The one-step map of the loop at stiffness k and step h (the matrix of the affine map from
-/// the loop state at point 1 to point 2).
-pub fn one_step_map(
-    scenario: &Scenario,
-    gains: &Gains,
-    k: f64,
-    h: f64,
-) -> Result<DMatrix<f64>, StepError> {
-    let plant = design_plant(scenario, k, h);
-    let mut loop_scenario = scenario.clone();
-    loop_scenario.simulation.step = h;
-    if let Some(sensors) = loop_scenario.sensors.as_mut() {
-        sensors.noise = None;
-    }
-    let mut engine = Engine::with_plant_of(&plant, &loop_scenario, gains)?;
-    // Point 1 (past the controller's start at 0) is the operating point.
-    let base = engine.advance_from_start()?;
-    let index = state_indices(&base);
-    let n = index.len();
-    let mut m = DMatrix::<f64>::zeros(n, n);
-    for (col, &(role, i)) in index.iter().enumerate() {
-        // Exact for an affine map up to rounding; small enough that the actuator stays linear.
-        let delta = 1e-5 * base[role][i].abs().max(1.0);
-        let mut plus = base.clone();
-        plus[role][i] += delta;
-        let mut minus = base.clone();
-        minus[role][i] -= delta;
-        let (p, q) = (engine.advance(1, &plus)?, engine.advance(1, &minus)?);
-        for (row, &(r, j)) in index.iter().enumerate() {
-            m[(row, col)] = (p[r][j] - q[r][j]) / (2.0 * delta);
-        }
-    }
-    Ok(m)
-}
-
-/// Gains for step h: the observer's RK4 substeps follow h (as a run at that h would use).
-fn gains_at(gains: &Gains, design: Option<&design::Design>, h: f64) -> Gains {
-    let mut g = *gains;
-    if let Some(d) = design {
-        g.observer_substeps = d.observer.substeps(h);
-    }
-    g
-}
-
-/// The one-step maps on the stiffness grid K̲..K̄ at step h.
+/// The maps on the stiffness grid K̲..K̄ at step h (nodes, then the midpoints between them),
+/// without the coordinates nothing depends on.
 fn grid_maps(
-    path: &std::path::Path,
     scenario: &Scenario,
     gains: &Gains,
-    design: Option<&design::Design>,
     h: f64,
-) -> Result<Vec<(f64, DMatrix<f64>)>, OrchestratorError> {
-    let g = gains_at(gains, design, h);
-    let (k_min, k_max) = (g.polytope.k_min, g.polytope.k_max);
-    (0..GRID_POINTS)
-        .map(|i| {
-            let k = k_min + (k_max - k_min) * i as f64 / (GRID_POINTS - 1) as f64;
-            one_step_map(scenario, &g, k, h).map(|m| (k, m))
-        })
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| step_error(path, e))
+) -> (Vec<(f64, DMatrix<f64>)>, Vec<(f64, DMatrix<f64>)>) {
+    let (k_min, k_max) = (gains.polytope.k_min, gains.polytope.k_max);
+    let k_at = |x: f64| k_min + (k_max - k_min) * x / (GRID_POINTS - 1) as f64;
+    let map = |k: f64| (k, one_step_map(scenario, gains, k, h).reduced().matrix);
+    let nodes = (0..GRID_POINTS).map(|i| map(k_at(i as f64))).collect();
+    let between = if k_max > k_min {
+        (0..GRID_POINTS - 1)
+            .map(|i| map(k_at(i as f64 + 0.5)))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    (nodes, between)
 }
 
-/// The step at which the largest spectral radius over the grid reaches 1 (bisection to 1 %
-/// between a stable and an unstable step; None if no unstable step up to the search limit):
-/// every frozen-stiffness loop is stable below it, some is unstable above it.
-pub fn spectral_limit(
-    path: &std::path::Path,
-    scenario: &Scenario,
-    gains: &Gains,
-    design: Option<&design::Design>,
+/// Whether every frozen-stiffness loop of the grid is stable at step h.
+fn frozen_stable(scenario: &Scenario, gains: &Gains, h: f64) -> bool {
+    let (nodes, between) = grid_maps(scenario, gains, h);
+    nodes
+        .iter()
+        .chain(&between)
+        .all(|(_, m)| design::sampled::spectral_radius(m) < 1.0)
+}
+
+/// The largest h in the search's range with `holds(h)`, by doubling from the scenario's step
+/// (or halving, at most 6 times, when it fails there) and bisection to 1 %; None if even
+/// 1/64 of the step fails, or (`open_above`) if it still holds at [`MAX_STEP`]. It assumes
+/// that the steps that hold form one interval from zero, which a bisection cannot prove.
+fn largest_step(
+    h0: f64,
+    open_above: bool,
+    watch: &Watch,
+    mut holds: impl FnMut(f64) -> Result<bool, OrchestratorError>,
 ) -> Result<Option<f64>, OrchestratorError> {
-    let stable = |h: f64| -> Result<bool, OrchestratorError> {
-        let grid = grid_maps(path, scenario, gains, design, h)?;
-        Ok(grid
-            .iter()
-            .all(|(_, m)| design::sampled::spectral_radius(m) < 1.0))
+    let mut checks = 0;
+    let mut check = |h: f64| {
+        checks += 1;
+        watch.note(format!("h = {h:.5} s, check {checks} of at most {MAX_BISECTION_CHECKS}"));
+        holds(h)
     };
-    let mut lo = scenario.simulation.step;
-    while !stable(lo)? {
+    let mut lo = h0;
+    let mut halvings = 0;
+    while !check(lo)? {
         lo /= 2.0;
-        if lo < scenario.simulation.step / 64.0 {
+        halvings += 1;
+        if halvings > 6 {
             return Ok(None);
         }
     }
     let mut hi = 2.0 * lo;
-    while stable(hi)? {
+    loop {
+        if hi > MAX_STEP {
+            return Ok(if open_above { None } else { Some(lo) });
+        }
+        if !check(hi)? {
+            break;
+        }
         lo = hi;
         hi *= 2.0;
-        if hi > MAX_STEP || gains_at(gains, design, hi).observer_substeps > MAX_SUBSTEPS {
-            return Ok(None);
-        }
     }
     while hi - lo > 0.01 * lo {
         let mid = 0.5 * (lo + hi);
-        if stable(mid)? {
+        if check(mid)? {
             lo = mid;
         } else {
             hi = mid;
@@ -227,31 +164,36 @@ pub fn spectral_limit(
     Ok(Some(lo))
 }
 
+/// The step at which the largest spectral radius over the grid reaches 1 (None if no unstable
+/// step up to the search limit): every frozen-stiffness loop is stable below it, some is
+/// unstable above it.
+pub fn spectral_limit(
+    scenario: &Scenario,
+    gains: &Gains,
+    watch: &Watch,
+) -> Result<Option<f64>, OrchestratorError> {
+    watch.stage("the spectral limit of the sampled loop");
+    largest_step(scenario.simulation.step, true, watch, |h| {
+        Ok(frozen_stable(scenario, gains, h))
+    })
+}
+
 /// Certifies the loop of `scenario` with `gains` at step h.
 pub fn certify_at(
     path: &std::path::Path,
     scenario: &Scenario,
     gains: &Gains,
-    design: Option<&design::Design>,
     h: f64,
     stiffness_rate: f64,
+    bound: &SdpBound,
 ) -> Result<design::sampled::SampledCertificate, OrchestratorError> {
-    let grid = grid_maps(path, scenario, gains, design, h)?;
-    if grid
-        .first()
-        .is_some_and(|(_, m)| m.nrows() > MAX_LMI_STATES)
-    {
-        return Ok(design::sampled::spectral_only(&grid));
-    }
-    // The LMI points are every tenth grid point.
-    let step = (GRID_POINTS - 1) / (LMI_POINTS - 1);
-    let lmi: Vec<_> = (0..LMI_POINTS).map(|i| grid[i * step].clone()).collect();
+    let (nodes, between) = grid_maps(scenario, gains, h);
     let maps = design::sampled::LoopMaps {
-        lmi: &lmi,
-        grid: &grid,
+        nodes: &nodes,
+        between: &between,
         stiffness_step: stiffness_rate * h,
     };
-    design::sampled::certify(&maps).map_err(|source| OrchestratorError::Design {
+    design::sampled::certify(&maps, bound).map_err(|source| OrchestratorError::Design {
         scenario: path.to_path_buf(),
         source: Box::new(source),
     })
@@ -274,48 +216,18 @@ pub fn stiffness_rate(scenario: &Scenario) -> Result<f64, String> {
     Ok(rate)
 }
 
-/// The largest step the certificate holds for, by bisection to 1 % (assuming the certified
-/// steps form one interval from zero, which a bisection cannot prove); None if even 1/64 of the
-/// scenario's step fails. The spectral radius (cheap) bounds the search from above first.
+/// The largest step the certificate holds for, by bisection to 1 % (see [`largest_step`]).
 pub fn certified_limit(
     path: &std::path::Path,
     scenario: &Scenario,
     gains: &Gains,
-    design: Option<&design::Design>,
     stiffness_rate: f64,
+    watch: &Watch,
 ) -> Result<Option<f64>, OrchestratorError> {
-    let check = |h: f64| certify_at(path, scenario, gains, design, h, stiffness_rate);
-    let mut lo = scenario.simulation.step;
-    let mut tries = 0;
-    while !check(lo)?.certified {
-        lo /= 2.0;
-        tries += 1;
-        if tries > 6 {
-            return Ok(None);
-        }
-    }
-    // Grow until the spectral radius alone fails (the certificate needs it below 1).
-    let mut hi = lo * 2.0;
-    loop {
-        if hi > MAX_STEP || gains_at(gains, design, hi).observer_substeps > MAX_SUBSTEPS {
-            return Ok(Some(lo));
-        }
-        let c = check(hi)?;
-        if !c.certified {
-            break;
-        }
-        lo = hi;
-        hi *= 2.0;
-    }
-    while hi - lo > 0.01 * lo {
-        let mid = 0.5 * (lo + hi);
-        if check(mid)?.certified {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Ok(Some(lo))
+    watch.stage("the largest certified step of the sampled loop");
+    largest_step(scenario.simulation.step, false, watch, |h| {
+        Ok(certify_at(path, scenario, gains, h, stiffness_rate, &SDP_BOUND)?.certified)
+    })
 }
 
 fn rate_of(path: &std::path::Path, scenario: &Scenario) -> Result<f64, OrchestratorError> {
@@ -325,23 +237,34 @@ fn rate_of(path: &std::path::Path, scenario: &Scenario) -> Result<f64, Orchestra
     })
 }
 
-/// The certificate at the scenario's step, with the certified limit (always computed: it is
-/// what a refused scenario is told, and what the design report prints).
+/// How much of the certificate `orchestrator design` computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Extent {
+    /// The certificate at the scenario's step only.
+    AtStep,
+    /// Also the largest certified step and the spectral limit.
+    Limits,
+}
+
+/// The certificate at the scenario's step, with its limits if asked.
 pub fn certificate(
     path: &std::path::Path,
     scenario: &Scenario,
     gains: &Gains,
-    design: Option<&design::Design>,
+    extent: Extent,
+    watch: &Watch,
 ) -> Result<LoopCertificate, OrchestratorError> {
     let h = scenario.simulation.step;
     let rate = rate_of(path, scenario)?;
-    let certificate = certify_at(path, scenario, gains, design, h, rate)?;
-    let certified_limit = if certificate.states <= MAX_LMI_STATES {
-        certified_limit(path, scenario, gains, design, rate)?
-    } else {
-        None
+    watch.stage("the sampled-loop certificate");
+    let certificate = certify_at(path, scenario, gains, h, rate, &SDP_BOUND)?;
+    let (certified_limit, spectral_limit) = match extent {
+        Extent::AtStep => (None, None),
+        Extent::Limits => (
+            certified_limit(path, scenario, gains, rate, watch)?,
+            spectral_limit(scenario, gains, watch)?,
+        ),
     };
-    let spectral_limit = spectral_limit(path, scenario, gains, design)?;
     Ok(LoopCertificate {
         step: h,
         certificate,
@@ -356,42 +279,22 @@ pub fn certificate(
 pub fn require(
     prepared: &crate::Prepared,
     allow: bool,
+    watch: &Watch,
 ) -> Result<LoopCertificate, OrchestratorError> {
     let (path, scenario) = (&prepared.path, &prepared.scenario);
-    let design = prepared.design.as_ref();
-    let h = scenario.simulation.step;
-    let rate = rate_of(path, scenario)?;
-    let certificate = certify_at(path, scenario, &prepared.gains, design, h, rate)?;
-    // Too large for the LMI but stable at every frozen stiffness: run, said not certified.
-    let unattempted = !certificate.attempted && certificate.spectral_radius < 1.0;
-    if certificate.certified || unattempted {
-        return Ok(LoopCertificate {
-            step: h,
-            certificate,
-            certified_limit: None,
-            spectral_limit: None,
-        });
+    let at_step = certificate(path, scenario, &prepared.gains, Extent::AtStep, watch)?;
+    if at_step.certificate.certified {
+        return Ok(at_step);
     }
-    let limit = if certificate.states <= MAX_LMI_STATES {
-        certified_limit(path, scenario, &prepared.gains, design, rate)?
-    } else {
-        None
-    };
-    let spectral = spectral_limit(path, scenario, &prepared.gains, design)?;
-    let out = LoopCertificate {
-        step: h,
-        certificate,
-        certified_limit: limit,
-        spectral_limit: spectral,
-    };
+    let out = certificate(path, scenario, &prepared.gains, Extent::Limits, watch)?;
     if allow {
         return Ok(out);
     }
     Err(OrchestratorError::Uncertified {
         path: path.clone(),
-        step: h,
-        limit,
-        spectral_limit: spectral,
+        step: out.step,
+        limit: out.certified_limit,
+        spectral_limit: out.spectral_limit,
         spectral_radius: out.certificate.spectral_radius,
         contraction: out.certificate.contraction,
     })

@@ -107,6 +107,13 @@ impl Actuator {
         mean
     }
 
+    /// (e^(−h/τ), (τ/h)(1 − e^(−h/τ))): in the linear region (no saturation, no rate limit)
+    /// a step is f̄_k = c + (f_k − c)·mean_weight and f_k+1 = c + (f_k − c)·decay; both 0
+    /// without lag. The sampled-loop certificate builds its map from these.
+    pub fn lag_coefficients(&self) -> (f64, f64) {
+        (self.decay, self.mean_weight)
+    }
+
     /// [applied force, limiter memory], for snapshots.
     pub fn state(&self) -> [f64; 2] {
         [self.force, self.command]

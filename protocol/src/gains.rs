@@ -139,6 +139,36 @@ impl ObserverGains {
     }
 }
 
+/// How the observer integrates its ODE over a communication step (part of what a run
+/// executes, so it travels with the gains and is recorded in the Instantiate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObserverIntegration {
+    /// Exactly, for the observer with the stiffness frozen at the step's mean and the
+    /// measurements interpolated linearly: a matrix exponential per step, whatever L.
+    Exact,
+    /// `substeps` classical RK4 steps with the stiffness interpolated too: what runs recorded
+    /// with protocol version 3 or earlier executed, kept so that they replay.
+    Rk4 { substeps: u32 },
+}
+
+impl ObserverIntegration {
+    /// The name the wire carries (`Instantiate.observer_integration`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ObserverIntegration::Exact => "exact",
+            ObserverIntegration::Rk4 { .. } => "rk4",
+        }
+    }
+
+    /// RK4 substeps per step (0 for the exact integration).
+    pub fn substeps(self) -> u32 {
+        match self {
+            ObserverIntegration::Exact => 0,
+            ObserverIntegration::Rk4 { substeps } => substeps,
+        }
+    }
+}
+
 /// The gains part of the orchestrator's design report (`orchestrator design --json`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 pub struct DesignGains {

@@ -17,7 +17,7 @@ pub mod wire;
 use std::path::PathBuf;
 
 pub use actuator::Actuator;
-pub use gains::{ControllerGains, ObserverGains, Resonator, Resonators};
+pub use gains::{ControllerGains, ObserverGains, ObserverIntegration, Resonator, Resonators};
 pub use lifecycle::{CoSimulation, Snapshot};
 pub use scenario::Scenario;
 

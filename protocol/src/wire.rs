@@ -6,7 +6,9 @@
 
 use prost::Message;
 
-use crate::gains::{ControllerGains, ObserverGains, Resonator, Resonators, MAX_RESONATORS};
+use crate::gains::{
+    ControllerGains, ObserverGains, ObserverIntegration, Resonator, Resonators, MAX_RESONATORS,
+};
 use crate::scenario::{ObserverForm, Scenario};
 
 /// Generated protobuf types of package `pac.v1`.
@@ -20,8 +22,9 @@ pub use pb::Role;
 /// Version 2 added the [`pb::Envelope`] attachment and per-session liveliness tokens; version 3
 /// the step messages around the loop as [`pb::StepBundle`]s (three deliveries per step), the
 /// orchestrator's batched copies ([`pb::OutputCopies`]) instead of its per-step copy of every
-/// output, and `COMMAND_SALVAGE`.
-pub const PROTOCOL_VERSION: u32 = 3;
+/// output, and `COMMAND_SALVAGE`; version 4 the observer's exact integration
+/// (`Instantiate.observer_integration`), which a participant of version 3 would not run.
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// The encoded `google.protobuf.FileDescriptorSet` of `pac/v1/pac.proto`.
 pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/pac_descriptor.bin"));
@@ -311,8 +314,8 @@ pub mod keys {
     }
 }
 
-/// Most observer RK4 substeps per communication step a participant accepts (a design asks for
-/// ⌈h·|λ|max⌉, a handful; more is garbage that would stall the observer).
+/// Most observer RK4 substeps per communication step a participant accepts (the RK4 integration
+/// of older recordings; more is garbage that would stall the observer).
 pub const MAX_OBSERVER_SUBSTEPS: u32 = 10_000;
 
 /// What a participant receives before it can run: the scenario and the design.
@@ -324,7 +327,7 @@ pub struct Instantiation {
     pub k_max: f64,
     pub controller: ControllerGains,
     pub observer: ObserverGains,
-    pub observer_substeps: u32,
+    pub observer_integration: ObserverIntegration,
     /// Checkpoint every this many steps, 0 for never (see [`is_checkpoint`]).
     pub checkpoint_every: u64,
     /// A resumed run: where it starts and this participant's state there.
@@ -411,7 +414,8 @@ impl Instantiation {
             controller_gain,
             observer_form: form.to_string(),
             observer_gain: gain,
-            observer_substeps: self.observer_substeps,
+            observer_substeps: self.observer_integration.substeps(),
+            observer_integration: self.observer_integration.as_str().to_string(),
             checkpoint_every: self.checkpoint_every,
             resume_step: self.resume.as_ref().map_or(0, |r| r.step),
             resume_state: self
@@ -514,12 +518,23 @@ impl Instantiation {
                 m.k_max, m.k_min
             )));
         }
-        if m.observer_substeps > MAX_OBSERVER_SUBSTEPS {
-            return Err(invalid(format!(
-                "observer_substeps = {}: at most {MAX_OBSERVER_SUBSTEPS}",
-                m.observer_substeps
-            )));
-        }
+        let observer_integration = match m.observer_integration.as_str() {
+            "exact" => ObserverIntegration::Exact,
+            "" | "rk4" if m.observer_substeps > MAX_OBSERVER_SUBSTEPS => {
+                return Err(invalid(format!(
+                    "observer_substeps = {}: at most {MAX_OBSERVER_SUBSTEPS}",
+                    m.observer_substeps
+                )))
+            }
+            "" | "rk4" => ObserverIntegration::Rk4 {
+                substeps: m.observer_substeps.max(1),
+            },
+            other => {
+                return Err(invalid(format!(
+                    "observer_integration = `{other}`: expected `exact` or `rk4`"
+                )))
+            }
+        };
         let resume = match (m.resume_step, m.resume_state.is_empty()) {
             (0, true) => None,
             (0, false) => return Err(invalid("resume_state without resume_step".into())),
@@ -542,7 +557,7 @@ impl Instantiation {
             k_max: m.k_max,
             controller,
             observer,
-            observer_substeps: m.observer_substeps.max(1),
+            observer_integration,
             checkpoint_every: m.checkpoint_every,
             resume,
             loop_slot: m.loop_slot,

@@ -15,7 +15,7 @@ import tomllib
 import zenoh
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 # The orchestrator takes its copies of our outputs in batches of at most this many steps.
 COPY_BATCH = 64
 

@@ -160,15 +160,13 @@ fn unreachable_observer_rate_is_refused_not_returned() {
 }
 
 #[test]
-fn fast_observers_get_enough_substeps() {
+fn fast_observers_report_their_fastest_mode() {
     let mut s = paper();
     s.observer.gamma = 200.0;
     let d = design(&s).unwrap();
-    // Error modes reach about −6.4e3 1/s: at h = 1 ms that needs ≥ 7 RK4 substeps.
+    // Error modes reach about −6.4e3 1/s, where explicit RK4 at h = 1 ms would need ≥ 7 substeps.
     assert!(d.observer.fastest_mode > 5e3, "{}", d.observer.fastest_mode);
-    let n = d.observer.substeps(1e-3);
-    assert!(n as f64 >= 1e-3 * d.observer.fastest_mode, "{n}");
-    assert_eq!(design(&paper()).unwrap().observer.substeps(1e-3), 1);
+    assert!(design(&paper()).unwrap().observer.fastest_mode <= 1e3);
 }
 
 #[test]

@@ -8,10 +8,24 @@ pub struct Args {
     /// Also write the report as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Also search for the largest step the sampled loop is certified at and the step where a
+    /// frozen-stiffness loop turns unstable (a bisection: a certificate per step it tries).
+    #[arg(long)]
+    pub limits: bool,
+    /// No progress lines on stderr while a stage is slow.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 pub fn execute(args: Args) -> Result<(), OrchestratorError> {
-    let Args { scenario, json } = args;
+    let Args {
+        scenario,
+        json,
+        limits,
+        quiet,
+    } = args;
+    let watch = orchestrator::progress::Watch::new(quiet);
+    watch.stage("the controller and observer LMIs");
     let loaded = protocol::Scenario::load(&scenario)?;
     let solved = design::design(&loaded).map_err(|source| OrchestratorError::Design {
         scenario: scenario.clone(),
@@ -39,14 +53,22 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         print!("{}", design::reach::to_text(&gains));
     }
     let prepared = orchestrator::Prepared::solved(&scenario, loaded, solved);
+    let extent = if limits {
+        orchestrator::sampled::Extent::Limits
+    } else {
+        orchestrator::sampled::Extent::AtStep
+    };
     let certificate = orchestrator::sampled::certificate(
         &prepared.path,
         &prepared.scenario,
         &prepared.gains,
-        prepared.design.as_ref(),
+        extent,
+        &watch,
     )?;
     print!("{}", certificate.to_text());
+    watch.stage("the finite-element loop at rest");
     let at_rest = orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
+    watch.done();
     if let Some(check) = &at_rest {
         print!("{}", check.to_text());
     }

@@ -87,9 +87,14 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         });
     }
     let fault = fault_of(kill_participant.as_deref(), stall_participant.as_deref());
+    let watch = orchestrator::progress::Watch::new(quiet);
+    watch.stage("the controller and observer LMIs");
     let prepared = orchestrator::prepare(&scenario)?;
-    let certificate = orchestrator::sampled::require(&prepared, uncertified)?;
+    let certificate = orchestrator::sampled::require(&prepared, uncertified, &watch)?;
+    watch.stage("the finite-element loop at rest");
     let at_rest = orchestrator::rest::require(&prepared, uncertified)?;
+    watch.done();
+    drop(watch);
     let mode = if in_process {
         "in-process"
     } else {

@@ -398,7 +398,7 @@ pub(crate) fn instantiation(run: &str, scenario: &Scenario, gains: &Gains) -> In
         k_max: gains.polytope.k_max,
         controller: gains.controller,
         observer: gains.observer,
-        observer_substeps: gains.observer_substeps,
+        observer_integration: gains.observer_integration,
         checkpoint_every: 0,
         resume: None,
         loop_slot: 0,

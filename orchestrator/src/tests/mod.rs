@@ -19,7 +19,7 @@ fn paper() -> Scenario {
 
 fn run(s: &Scenario) -> (Gains, Vec<Sample>) {
     let d = design::design(s).unwrap();
-    let gains = Gains::of(&d, s);
+    let gains = Gains::of(&d);
     let mut samples = Vec::new();
     Engine::new(s, &gains)
         .unwrap()

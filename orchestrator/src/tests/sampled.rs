@@ -1,61 +1,193 @@
-//! Unit tests of `src/sampled.rs`.
+//! Unit tests of `src/sampled.rs`: the closed-form maps against the engine's own step.
 
 use super::*;
+use crate::engine::{Engine, States};
+use design::loop_map::LoopState;
+use protocol::scenario::{CatenaryConfig, CatenaryModel, ContactModel};
 
-fn paper() -> crate::Prepared {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml");
+fn prepared(name: &str) -> crate::Prepared {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name);
     crate::prepare(&path).unwrap()
 }
 
-#[test]
-fn the_one_step_map_is_the_step_the_engine_takes() {
-    // F(a) − F(b) = M (a − b) for the engine's own step F at a fixed stiffness: the map is
-    // affine and M is its matrix (a parameter wrongly taken as state would break this).
-    let p = paper();
-    let (k, h) = (4000.0, 0.001);
-    let m = one_step_map(&p.scenario, &p.gains, k, h).unwrap();
-    let plant = design_plant(&p.scenario, k, h);
-    let mut engine = Engine::with_plant_of(&plant, &p.scenario, &p.gains).unwrap();
-    let base = engine.advance_from_start().unwrap();
-    let index = state_indices(&base);
-    let shifted = |scale: f64| {
-        let mut s = base.clone();
-        for (n, &(role, i)) in index.iter().enumerate() {
-            s[role][i] += scale * 1e-2 * (1.0 + s[role][i].abs()) * (1.0 + n as f64).sin();
-        }
-        s
+/// The design model as an engine plant: the scenario's pantograph and actuator on a constant
+/// stiffness k, integrated with RK4 fine enough (64 substeps) that its truncation, ~1e-13 of
+/// a step, is below the agreement asked of the closed form's exact zero-order hold.
+fn design_plant(scenario: &Scenario, k: f64, h: f64) -> Scenario {
+    let mut s = scenario.clone();
+    s.catenary = CatenaryConfig {
+        model: CatenaryModel::TwoStiffness,
+        k0: Some(k),
+        v: Some(0.0),
+        span: Some(scenario.catenary.span.unwrap_or(65.0)),
+        map: None,
+        map_data: None,
+        fe: None,
+        fe_data: None,
+        bounds_margin: None,
+        contact: ContactModel::Bilateral,
     };
-    let (a, b) = (shifted(1.0), shifted(-2.0));
-    let (fa, fb) = (
-        engine.advance(1, &a).unwrap(),
-        engine.advance(1, &b).unwrap(),
-    );
-    let da = nalgebra::DVector::from_iterator(
-        index.len(),
-        index.iter().map(|&(r, i)| a[r][i] - b[r][i]),
-    );
-    let predicted = &m * da;
-    for (row, &(r, i)) in index.iter().enumerate() {
-        let actual = fa[r][i] - fb[r][i];
-        let scale = actual.abs().max(predicted[row].abs()).max(1e-12);
+    s.plant = None;
+    s.pantograph.initial_state = [0.0; 4];
+    if let Some(sensors) = s.sensors.as_mut() {
+        sensors.noise = None;
+    }
+    s.simulation.step = h;
+    s.simulation.plant_substeps = 64;
+    s
+}
+
+/// Where a loop coordinate lives in the participants' snapshots (role, index): the first
+/// place is read back, every place is written (y_k−1 is held by observer and controller).
+fn places(state: LoopState, gains: &Gains) -> Vec<(usize, usize)> {
+    let resonators = if gains.controller.k_actuator.is_some() {
+        5
+    } else {
+        3
+    };
+    match state {
+        LoopState::Plant(i) => vec![(0, 1 + i)],
+        LoopState::PlantActuator => vec![(0, 6)],
+        LoopState::Estimate(i) => vec![(1, 1 + i)],
+        LoopState::PreviousForce => vec![(1, 5), (2, 2)],
+        LoopState::PreviousCommand => vec![(1, 9)],
+        LoopState::ObserverActuator => vec![(1, 10)],
+        LoopState::PreviousReading(i) => vec![(1, 12 + i)],
+        LoopState::Integral => vec![(2, 1)],
+        LoopState::ControllerActuator => vec![(2, 3)],
+        LoopState::Resonator(i, j) => vec![(2, resonators + 2 * i + j)],
+    }
+}
+
+/// The one-step map by central differences of `Engine::advance` in the closed form's
+/// coordinates.
+fn engine_map(p: &crate::Prepared, states: &[LoopState], k: f64, h: f64) -> DMatrix<f64> {
+    let plant = design_plant(&p.scenario, k, h);
+    let mut scenario = p.scenario.clone();
+    scenario.simulation.step = h;
+    if let Some(sensors) = scenario.sensors.as_mut() {
+        sensors.noise = None;
+    }
+    let mut engine = Engine::with_plant_of(&plant, &scenario, &p.gains).unwrap();
+    let base: States = engine.advance_from_start().unwrap();
+    let n = states.len();
+    let mut m = DMatrix::<f64>::zeros(n, n);
+    for (col, &s) in states.iter().enumerate() {
+        let at = places(s, &p.gains);
+        let (r0, i0) = at[0];
+        // Exact for an affine map up to rounding; small enough that the actuator stays linear.
+        let delta = 1e-4 * base[r0][i0].abs().max(1e-2);
+        let shifted = |sign: f64| {
+            let mut v = base.clone();
+            for &(r, i) in &at {
+                v[r][i] += sign * delta;
+            }
+            v
+        };
+        let (plus, minus) = (
+            engine.advance(1, &shifted(1.0)).unwrap(),
+            engine.advance(1, &shifted(-1.0)).unwrap(),
+        );
+        for (row, &t) in states.iter().enumerate() {
+            let (r, i) = places(t, &p.gains)[0];
+            m[(row, col)] = (plus[r][i] - minus[r][i]) / (2.0 * delta);
+        }
+    }
+    m
+}
+
+/// ‖A − B‖ / ‖B‖ in the coordinates where B's rows and columns are balanced (states in m, m/s
+/// and N differ by orders of magnitude, so a plain norm would see the large entries only).
+fn balanced_difference(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    let n = b.nrows();
+    let mut d = vec![1.0; n];
+    for _ in 0..50 {
+        for j in 0..n {
+            let col: f64 = (0..n).map(|i| (b[(i, j)] * d[i] / d[j]).abs()).sum();
+            let row: f64 = (0..n).map(|i| (b[(j, i)] * d[j] / d[i]).abs()).sum();
+            if row > 0.0 && col > 0.0 {
+                d[j] *= (col / row).sqrt();
+            }
+        }
+    }
+    let scale = |m: &DMatrix<f64>| DMatrix::from_fn(n, n, |i, j| m[(i, j)] * d[i] / d[j]);
+    (scale(a) - scale(b)).norm() / scale(b).norm()
+}
+
+fn assert_agrees(name: &str, k_points: &[f64], h: f64) {
+    let p = prepared(name);
+    for &k in k_points {
+        let closed = one_step_map(&p.scenario, &p.gains, k, h);
+        let engine = engine_map(&p, &closed.states, k, h);
+        let difference = balanced_difference(&closed.matrix, &engine);
+        eprintln!("{name}: k = {k}, h = {h}: {} states, difference {difference:.2e}", closed.states.len());
         assert!(
-            (actual - predicted[row]).abs() <= 1e-6 * scale + 1e-12,
-            "state ({r}, {i}): engine {actual:e}, map {:e}",
-            predicted[row]
+            difference <= 1e-9,
+            "{name} at k = {k}, h = {h}: relative difference {difference:e}\nclosed {}\nengine {}",
+            closed.matrix,
+            engine
         );
     }
 }
 
 #[test]
+fn the_closed_form_map_is_the_step_the_engine_takes_on_the_paper_loop() {
+    assert_agrees("paper.toml", &[1800.0, 4000.0, 5400.0], 0.001);
+    assert_agrees("paper.toml", &[3000.0], 0.02);
+}
+
+#[test]
+fn the_closed_form_map_is_the_step_the_engine_takes_on_a_spatial_loop() {
+    let p = prepared("spatial-300kmh.toml");
+    let (lo, hi) = (p.gains.polytope.k_min, p.gains.polytope.k_max);
+    assert_agrees("spatial-300kmh.toml", &[lo, 0.5 * (lo + hi), hi], 0.001);
+}
+
+#[test]
+fn the_closed_form_map_is_the_step_the_engine_takes_on_the_instrumented_fe_loop() {
+    // Actuator lag and its two replicas, the readings, K_a and a resonator.
+    let p = prepared("fe-active-300kmh.toml");
+    let (lo, hi) = (p.gains.polytope.k_min, p.gains.polytope.k_max);
+    assert_agrees("fe-active-300kmh.toml", &[lo, hi], 0.001);
+}
+
+#[test]
 fn the_paper_loop_is_certified_at_1_and_20_ms_and_not_at_40_ms() {
-    let p = paper();
+    let p = prepared("paper.toml");
     let rate = stiffness_rate(&p.scenario).unwrap();
-    let at = |h| certify_at(&p.path, &p.scenario, &p.gains, p.design.as_ref(), h, rate).unwrap();
-    assert!(at(0.001).certified);
+    let at = |h| certify_at(&p.path, &p.scenario, &p.gains, h, rate, &SDP_BOUND).unwrap();
+    let fine = at(0.001);
+    assert!(fine.certified, "{fine:?}");
     assert!(at(0.02).certified);
     let coarse = at(0.04);
     assert!(
         !coarse.certified && coarse.spectral_radius > 1.0,
         "{coarse:?}"
     );
+}
+
+#[test]
+fn the_instrumented_fe_loop_is_certified_with_every_state_that_feeds_back() {
+    let p = prepared("fe-active-300kmh.toml");
+    let rate = stiffness_rate(&p.scenario).unwrap();
+    let c = certify_at(&p.path, &p.scenario, &p.gains, 0.001, rate, &SDP_BOUND).unwrap();
+    assert!(c.certified, "{c:?}");
+    let full = one_step_map(&p.scenario, &p.gains, p.gains.polytope.k_min, 0.001);
+    assert!(c.states <= full.states.len() && c.states >= 14, "{c:?}");
+}
+
+#[test]
+fn a_fast_observer_is_certified_or_refused_at_once() {
+    // γ = 10 gives a large L: the exponential step costs what it costs at γ = 20.
+    let mut p = prepared("paper.toml");
+    p.scenario.observer.gamma = 10.0;
+    let d = design::design(&p.scenario).unwrap();
+    let gains = Gains::of(&d);
+    let rate = stiffness_rate(&p.scenario).unwrap();
+    let start = std::time::Instant::now();
+    let c = certify_at(&p.path, &p.scenario, &gains, 0.001, rate, &SDP_BOUND).unwrap();
+    eprintln!("gamma 10: {c:?} in {:?}", start.elapsed());
+    assert!(c.spectral_radius.is_finite());
 }

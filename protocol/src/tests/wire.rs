@@ -20,7 +20,7 @@ fn instantiation() -> Instantiation {
             resonators: Default::default(),
         },
         observer: ObserverGains::Paper([[0.1, 0.2, 0.3, 0.4], [0.5, 0.6, 0.7, 0.8]]),
-        observer_substeps: 3,
+        observer_integration: ObserverIntegration::Rk4 { substeps: 3 },
         checkpoint_every: 0,
         resume: None,
         loop_slot: 0,
@@ -81,6 +81,26 @@ fn instantiation_round_trips_through_the_wire() {
     let bytes = encode(&i.to_message());
     let back = Instantiation::from_message(&decode::<pb::Instantiate>(&bytes).unwrap()).unwrap();
     assert_eq!(back, i);
+    let exact = Instantiation {
+        observer_integration: ObserverIntegration::Exact,
+        ..instantiation()
+    };
+    let m = exact.to_message();
+    assert_eq!((m.observer_integration.as_str(), m.observer_substeps), ("exact", 0));
+    assert_eq!(Instantiation::from_message(&m).unwrap(), exact);
+}
+
+#[test]
+fn an_instantiate_without_an_integration_is_the_rk4_of_older_recordings() {
+    // What protocol version 3 sent: no observer_integration, the RK4 substeps alone.
+    let mut m = instantiation().to_message();
+    m.observer_integration.clear();
+    m.observer_substeps = 7;
+    let i = Instantiation::from_message(&m).unwrap();
+    assert_eq!(i.observer_integration, ObserverIntegration::Rk4 { substeps: 7 });
+    m.observer_integration = "euler".into();
+    let e = Instantiation::from_message(&m).unwrap_err().to_string();
+    assert!(e.contains("observer_integration = `euler`"), "{e}");
 }
 
 #[test]
