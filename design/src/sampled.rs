@@ -57,6 +57,9 @@ pub struct SampledCertificate {
     pub attempted: bool,
     /// How the P that was checked was found (None without one).
     pub method: Option<Method>,
+    /// The Lyapunov equations did not certify and the loop is larger than the SDP's bound, so
+    /// the SDP was not tried.
+    pub beyond_sdp: bool,
     /// Dimension of the loop state.
     pub states: usize,
 }
@@ -246,6 +249,7 @@ pub fn spectral_only(grid: &[(f64, DMatrix<f64>)]) -> SampledCertificate {
         worst_stiffness: worst,
         attempted: false,
         method: None,
+        beyond_sdp: false,
         states: grid.first().map_or(0, |(_, m)| m.nrows()),
     }
 }
@@ -271,6 +275,7 @@ pub fn certify(maps: &LoopMaps, bound: &SdpBound) -> Result<SampledCertificate, 
         }
     }
     if out.states > bound.max_states {
+        out.beyond_sdp = true;
         return Ok(out);
     }
     // A numerical stop is not an answer: solved again demanding less decay (a smaller share of

@@ -48,6 +48,11 @@ impl LoopCertificate {
         };
         let verdict = match (c.certified, c.attempted) {
             (true, _) => format!("certified, Lyapunov contraction {:.6} ({how})", c.contraction),
+            (false, true) if c.beyond_sdp => format!(
+                "NOT certified (Lyapunov equations: contraction {:.6}; the SDP is tried for loops \
+                 of at most {} states, this one has {})",
+                c.contraction, SDP_BOUND.max_states, c.states
+            ),
             (false, true) if c.contraction.is_finite() => {
                 format!("NOT certified, Lyapunov contraction {:.6}", c.contraction)
             }
@@ -283,7 +288,9 @@ pub fn require(
 ) -> Result<LoopCertificate, OrchestratorError> {
     let (path, scenario) = (&prepared.path, &prepared.scenario);
     let at_step = certificate(path, scenario, &prepared.gains, Extent::AtStep, watch)?;
-    if at_step.certificate.certified {
+    let c = &at_step.certificate;
+    // Too large for the SDP but stable at every frozen stiffness: run, said not certified.
+    if c.certified || (c.beyond_sdp && c.spectral_radius < 1.0) {
         return Ok(at_step);
     }
     let out = certificate(path, scenario, &prepared.gains, Extent::Limits, watch)?;

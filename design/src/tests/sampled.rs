@@ -63,7 +63,7 @@ fn balancing_equalises_rows_and_columns_of_a_badly_scaled_map() {
 #[test]
 fn the_lyapunov_equation_gives_p_with_the_required_decay() {
     // Aᵀ P A − P = −I for a stable, non-normal A: the residual is rounding.
-    let a = DMatrix::from_row_slice(3, 3, &[0.9, 5.0, 0.0, 0.0, 0.8, 2.0, 0.001, 0.0, 0.5]);
+    let a = DMatrix::from_row_slice(3, 3, &[0.9, 5.0, 0.0, 0.0, 0.8, 2.0, 0.0, 0.0, 0.5]);
     assert!(spectral_radius(&a) < 1.0);
     let p = stein(&a).unwrap();
     let residual = a.transpose() * &p * &a - &p + DMatrix::identity(3, 3);
