@@ -344,7 +344,14 @@ fn synthesize_controller_with(
     )?;
     let mut names = vec!["X > 0".to_string()];
     for (i, m) in scaled.iter().enumerate() {
-        names.extend(add_vertex_lmis(&mut prob, &vars, m, i, (alpha, beta), lmi_margin)?);
+        names.extend(add_vertex_lmis(
+            &mut prob,
+            &vars,
+            m,
+            i,
+            (alpha, beta),
+            lmi_margin,
+        )?);
     }
     prob.add_objective(mu, 1.0);
     let sol = prob.solve().map_err(|source| DesignError::Solve {

@@ -110,7 +110,11 @@ impl Forms {
 }
 
 /// The state layout of a loop: which coordinates exist, in order.
-fn layout(scenario: &Scenario, controller: &ControllerGains, observer: &ObserverGains) -> Vec<LoopState> {
+fn layout(
+    scenario: &Scenario,
+    controller: &ControllerGains,
+    observer: &ObserverGains,
+) -> Vec<LoopState> {
     let mut s: Vec<LoopState> = (0..4).map(LoopState::Plant).collect();
     if scenario.actuator.is_some() {
         s.push(LoopState::PlantActuator);
@@ -194,9 +198,13 @@ pub fn one_step_map(parts: &LoopParts, k: f64, h: f64) -> LoopMap {
     };
 
     // 2. The observer completes [t_k−1, t_k]: ż = F·z + g(τ), g affine in τ.
-    let (y_prev, u_prev) = (var(LoopState::PreviousForce), var(LoopState::PreviousCommand));
+    let (y_prev, u_prev) = (
+        var(LoopState::PreviousForce),
+        var(LoopState::PreviousCommand),
+    );
     let b = p.b();
-    let column = |v: Vector4<f64>, form: &RowDVector<f64>| DMatrix::from_fn(4, n, |r, c| v[r] * form[c]);
+    let column =
+        |v: Vector4<f64>, form: &RowDVector<f64>| DMatrix::from_fn(4, n, |r, c| v[r] * form[c]);
     let (f, g0, g1) = match observer {
         ObserverGains::Paper([l1, l2]) => {
             let (mu1, mu2) = polytope.weights(k);
@@ -226,13 +234,17 @@ pub fn one_step_map(parts: &LoopParts, k: f64, h: f64) -> LoopMap {
                 let l = Vector4::from(cols[j]);
                 // The reading's prediction C_j·z + D_j·λ (D only for the acceleration).
                 let (c_row, d) = match sensor {
-                    Sensor::HeadDisplacement => (nalgebra::RowVector4::new(1.0, 0.0, 0.0, 0.0), 0.0),
+                    Sensor::HeadDisplacement => {
+                        (nalgebra::RowVector4::new(1.0, 0.0, 0.0, 0.0), 0.0)
+                    }
                     Sensor::HeadVelocity => (nalgebra::RowVector4::new(0.0, 1.0, 0.0, 0.0), 0.0),
                     Sensor::HeadAcceleration => (
                         nalgebra::RowVector4::new(-p.k1, -p.b1, p.k1, p.b1) / p.m1,
                         -1.0 / p.m1,
                     ),
-                    Sensor::FrameDisplacement => (nalgebra::RowVector4::new(0.0, 0.0, 1.0, 0.0), 0.0),
+                    Sensor::FrameDisplacement => {
+                        (nalgebra::RowVector4::new(0.0, 0.0, 1.0, 0.0), 0.0)
+                    }
                     _ => (nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0), 0.0),
                 };
                 f -= l * c_row;
@@ -264,7 +276,10 @@ pub fn one_step_map(parts: &LoopParts, k: f64, h: f64) -> LoopMap {
     for (i, r) in controller.resonators.as_slice().iter().enumerate() {
         let (s, c) = (r.omega * h).sin_cos();
         let om = r.omega;
-        let (x, v) = (var(LoopState::Resonator(i, 0)), var(LoopState::Resonator(i, 1)));
+        let (x, v) = (
+            var(LoopState::Resonator(i, 0)),
+            var(LoopState::Resonator(i, 1)),
+        );
         let x_next = &x * c + &v * (s / om) + &error * ((1.0 - c) / (om * om));
         let v_next = &x * (-om * s) + &v * c + &error * (s / om);
         feedback += &x_next * r.k[0] + &v_next * r.k[1];
@@ -285,7 +300,11 @@ pub fn one_step_map(parts: &LoopParts, k: f64, h: f64) -> LoopMap {
     } else {
         u.clone()
     };
-    let (phi, gamma) = zero_order_hold(&to_dyn(&p.a(k)), &DMatrix::from_column_slice(4, 1, b.as_slice()), h);
+    let (phi, gamma) = zero_order_hold(
+        &to_dyn(&p.a(k)),
+        &DMatrix::from_column_slice(4, 1, b.as_slice()),
+        h,
+    );
     let z_now = forms.stack(z.clone());
     let z_next = &phi * z_now + &gamma * &applied;
 

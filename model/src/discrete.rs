@@ -22,7 +22,8 @@ impl AffineInputStep {
         m.fixed_view_mut::<4, 4>(0, 0).copy_from(&(f * h));
         m.fixed_view_mut::<4, 4>(0, 4)
             .copy_from(&(Matrix4::identity() * h));
-        m.fixed_view_mut::<4, 4>(4, 8).copy_from(&Matrix4::identity());
+        m.fixed_view_mut::<4, 4>(4, 8)
+            .copy_from(&Matrix4::identity());
         let e = m.exp();
         AffineInputStep {
             phi: e.fixed_view::<4, 4>(0, 0).into_owned(),

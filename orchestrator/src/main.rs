@@ -79,7 +79,7 @@ fn main() -> ExitCode {
         _ => runtime::configure_process(),
     }
     // The controller and observer are solved side by side: OpenBLAS must not add threads of its
-    // own to theirs (docs/decisions/007-sampled-certificate.md).
+    // own to theirs (docs/decisions/001-sampled-certificate.md).
     design::single_threaded_blas();
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,

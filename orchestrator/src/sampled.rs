@@ -47,7 +47,10 @@ impl LoopCertificate {
             None => "",
         };
         let verdict = match (c.certified, c.attempted) {
-            (true, _) => format!("certified, Lyapunov contraction {:.6} ({how})", c.contraction),
+            (true, _) => format!(
+                "certified, Lyapunov contraction {:.6} ({how})",
+                c.contraction
+            ),
             (false, true) if c.beyond_sdp => format!(
                 "NOT certified (Lyapunov equations: contraction {:.6}; the SDP is tried for loops \
                  of at most {} states, this one has {})",
@@ -135,7 +138,9 @@ fn largest_step(
     let mut checks = 0;
     let mut check = |h: f64| {
         checks += 1;
-        watch.note(format!("h = {h:.5} s, check {checks} of at most {MAX_BISECTION_CHECKS}"));
+        watch.note(format!(
+            "h = {h:.5} s, check {checks} of at most {MAX_BISECTION_CHECKS}"
+        ));
         holds(h)
     };
     let mut lo = h0;

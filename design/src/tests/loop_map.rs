@@ -45,7 +45,11 @@ fn a_lag_free_actuator_state_is_dropped_as_it_feeds_nothing_back() {
     let m = map_of(&s, 3600.0, 0.001);
     assert!(m.states.contains(&LoopState::PlantActuator));
     let r = m.reduced();
-    assert!(!r.states.contains(&LoopState::PlantActuator), "{:?}", r.states);
+    assert!(
+        !r.states.contains(&LoopState::PlantActuator),
+        "{:?}",
+        r.states
+    );
     // Dropping it leaves the spectrum alone (it only adds an eigenvalue 0), to the accuracy of
     // the eigenvalues of a non-normal matrix.
     let (a, b) = (

@@ -76,7 +76,12 @@ fn the_lyapunov_equation_gives_p_with_the_required_decay() {
 #[test]
 fn a_slowly_varying_family_is_certified_by_the_lyapunov_equations() {
     let nodes: Vec<(f64, DMatrix<f64>)> = (0..9)
-        .map(|i| (i as f64, rotation(0.9 + 0.005 * i as f64, 0.3 + 0.02 * i as f64)))
+        .map(|i| {
+            (
+                i as f64,
+                rotation(0.9 + 0.005 * i as f64, 0.3 + 0.02 * i as f64),
+            )
+        })
         .collect();
     let maps = LoopMaps {
         nodes: &nodes,

@@ -69,7 +69,10 @@ fn zero_order_hold_of_a_first_order_lag_is_the_closed_form() {
 fn the_rk4_step_in_matrix_form_is_the_rk4_the_observer_of_older_recordings_ran() {
     let f = pantograph().a(2_500.0);
     let h = 0.001;
-    let (g0, g1) = (Vector4::new(0.0, 2.0, 0.0, 9.0), Vector4::new(0.0, -1.0, 0.0, 4.0));
+    let (g0, g1) = (
+        Vector4::new(0.0, 2.0, 0.0, 9.0),
+        Vector4::new(0.0, -1.0, 0.0, 4.0),
+    );
     let z0 = Vector4::new(0.02, 0.1, 0.01, -0.3);
     for n in [1, 3] {
         let dt = h / n as f64;
@@ -83,6 +86,9 @@ fn the_rk4_step_in_matrix_form_is_the_rk4_the_observer_of_older_recordings_ran()
             );
         }
         let closed = AffineInputStep::rk4(&f, h, n).apply(&z0, &g0, &g1);
-        assert!((z - closed).norm() <= 1e-13 * z.norm(), "{n}: {z} vs {closed}");
+        assert!(
+            (z - closed).norm() <= 1e-13 * z.norm(),
+            "{n}: {z} vs {closed}"
+        );
     }
 }

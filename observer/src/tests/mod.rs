@@ -98,7 +98,10 @@ fn outputs_are_pure_and_do_step_commits_them() {
 fn snapshot_round_trip() {
     let s = paper();
     let poly = Polytope::new(1800.0, 5400.0);
-    let mut obs = Observer::new(&s, poly, ObserverGains::Normalized([0.1, 1.0, 0.1, 0.2]),
+    let mut obs = Observer::new(
+        &s,
+        poly,
+        ObserverGains::Normalized([0.1, 1.0, 0.1, 0.2]),
         ObserverIntegration::Exact,
     );
     obs.initialize().unwrap();
@@ -172,7 +175,11 @@ fn the_exact_step_is_the_limit_of_rk4_substeps() {
     let exact = estimate_after(ObserverIntegration::Exact, 5);
     let rk4 = |n| estimate_after(ObserverIntegration::Rk4 { substeps: n }, 5);
     let (coarse, fine) = ((rk4(40) - exact).norm(), (rk4(80) - exact).norm());
-    assert!(fine < 1e-9 * exact.norm(), "{fine:e} against {:e}", exact.norm());
+    assert!(
+        fine < 1e-9 * exact.norm(),
+        "{fine:e} against {:e}",
+        exact.norm()
+    );
     assert!(coarse > 8.0 * fine, "{coarse:e} then {fine:e}");
 }
 
@@ -181,7 +188,10 @@ fn a_fast_observer_stays_finite_at_any_step_with_the_exact_integration() {
     // One RK4 step of 1 ms is unstable for this observer (its fastest mode × h is far beyond
     // RK4's stability limit of 2.8): it blows up, the exact step does not.
     let exact = estimate_after(ObserverIntegration::Exact, 200);
-    assert!(exact.iter().all(|x| x.is_finite() && x.abs() < 1.0), "{exact}");
+    assert!(
+        exact.iter().all(|x| x.is_finite() && x.abs() < 1.0),
+        "{exact}"
+    );
     let s = paper();
     let mut obs = Observer::new(
         &s,
@@ -198,5 +208,8 @@ fn a_fast_observer_stays_finite_at_any_step_with_the_exact_integration() {
             break;
         }
     }
-    assert!(blown, "one RK4 substep stayed bounded: the gains are not fast enough");
+    assert!(
+        blown,
+        "one RK4 substep stayed bounded: the gains are not fast enough"
+    );
 }

@@ -122,7 +122,10 @@ fn assert_agrees(name: &str, k_points: &[f64], h: f64) {
         let closed = one_step_map(&p.scenario, &p.gains, k, h);
         let engine = engine_map(&p, &closed.states, k, h);
         let difference = balanced_difference(&closed.matrix, &engine);
-        eprintln!("{name}: k = {k}, h = {h}: {} states, difference {difference:.2e}", closed.states.len());
+        eprintln!(
+            "{name}: k = {k}, h = {h}: {} states, difference {difference:.2e}",
+            closed.states.len()
+        );
         assert!(
             difference <= 1e-9,
             "{name} at k = {k}, h = {h}: relative difference {difference:e}\nclosed {}\nengine {}",
@@ -178,19 +181,23 @@ fn the_instrumented_fe_loop_is_stable_frozen_and_beyond_the_sdp_when_not_certifi
     let full = one_step_map(&p.scenario, &p.gains, p.gains.polytope.k_min, 0.001);
     assert_eq!(c.states, full.reduced().states.len());
     assert!(c.spectral_radius < 1.0 && c.attempted, "{c:?}");
-    assert!(c.certified || (c.beyond_sdp && c.states > SDP_BOUND.max_states), "{c:?}");
+    assert!(
+        c.certified || (c.beyond_sdp && c.states > SDP_BOUND.max_states),
+        "{c:?}"
+    );
 }
 
 #[test]
-fn a_fast_observer_is_certified_or_refused_at_once() {
-    // γ = 10 gives a large L: the exponential step costs what it costs at γ = 20.
-    let mut p = prepared("paper.toml");
-    p.scenario.observer.gamma = 10.0;
-    let d = design::design(&p.scenario).unwrap();
-    let gains = Gains::of(&d);
-    let rate = stiffness_rate(&p.scenario).unwrap();
-    let start = std::time::Instant::now();
-    let c = certify_at(&p.path, &p.scenario, &gains, 0.001, rate, &SDP_BOUND).unwrap();
-    eprintln!("gamma 10: {c:?} in {:?}", start.elapsed());
-    assert!(c.spectral_radius.is_finite());
+fn fast_and_slow_observers_of_the_paper_loop_are_certified_at_its_step() {
+    // γ = 10 and 7.5 give a large L (explicit RK4 needed thousands of substeps per step); γ = 40
+    // stops the SDP numerically at its first share of the margin and is certified at the next.
+    for gamma in [7.5, 10.0, 40.0] {
+        let mut p = prepared("paper.toml");
+        p.scenario.observer.gamma = gamma;
+        let d = design::design(&p.scenario).unwrap();
+        let gains = Gains::of(&d);
+        let rate = stiffness_rate(&p.scenario).unwrap();
+        let c = certify_at(&p.path, &p.scenario, &gains, 0.001, rate, &SDP_BOUND).unwrap();
+        assert!(c.certified, "gamma = {gamma}: {c:?}");
+    }
 }

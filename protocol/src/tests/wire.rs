@@ -86,7 +86,10 @@ fn instantiation_round_trips_through_the_wire() {
         ..instantiation()
     };
     let m = exact.to_message();
-    assert_eq!((m.observer_integration.as_str(), m.observer_substeps), ("exact", 0));
+    assert_eq!(
+        (m.observer_integration.as_str(), m.observer_substeps),
+        ("exact", 0)
+    );
     assert_eq!(Instantiation::from_message(&m).unwrap(), exact);
 }
 
@@ -97,7 +100,10 @@ fn an_instantiate_without_an_integration_is_the_rk4_of_older_recordings() {
     m.observer_integration.clear();
     m.observer_substeps = 7;
     let i = Instantiation::from_message(&m).unwrap();
-    assert_eq!(i.observer_integration, ObserverIntegration::Rk4 { substeps: 7 });
+    assert_eq!(
+        i.observer_integration,
+        ObserverIntegration::Rk4 { substeps: 7 }
+    );
     m.observer_integration = "euler".into();
     let e = Instantiation::from_message(&m).unwrap_err().to_string();
     assert!(e.contains("observer_integration = `euler`"), "{e}");
