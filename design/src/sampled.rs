@@ -20,6 +20,7 @@
 //! 2. **An SDP** when that fails (fast stiffness variation): P(k) affine in k with
 //!    M(k)ᵀ P(k') M(k) ⪯ r² P(k) on a few nodes, solved by Clarabel, with an iteration and a
 //!    time bound ([`SdpBound`]).
+//!
 //! A common P (arbitrary switching between K̲ and K̄ every step) is the case Δ ≥ K̄ − K̲; the
 //! paper loop has none even at h = 0.01 s, which is why the rate of change is used.
 

@@ -14,6 +14,9 @@ pub struct BenchReport {
     pub in_process_steps_per_s: f64,
     /// Median wall time of a complete design (controller + observer, with checks), ms.
     pub design_ms: f64,
+    /// Median wall time of the sampled-loop certificate at the scenario's step, ms: with the
+    /// design, what `orchestrator run` does before it steps.
+    pub certificate_ms: f64,
     pub design_repetitions: usize,
     pub run_repetitions: usize,
     pub steps_per_run: u64,
@@ -63,10 +66,25 @@ pub fn in_process(
         designs.push(start.elapsed().as_secs_f64() * 1e3);
         std::hint::black_box(d);
     }
+    let mut certificates = Vec::with_capacity(design_repetitions);
+    let watch = crate::progress::Watch::silent();
+    for _ in 0..design_repetitions.max(1) {
+        let start = Instant::now();
+        let c = crate::sampled::certificate(
+            &prepared.path,
+            &prepared.scenario,
+            &gains,
+            crate::sampled::Extent::AtStep,
+            &watch,
+        )?;
+        certificates.push(start.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(c);
+    }
     Ok(BenchReport {
         scenario: name.to_string(),
         in_process_steps_per_s: median(rates),
         design_ms: median(designs),
+        certificate_ms: median(certificates),
         design_repetitions: design_repetitions.max(1),
         run_repetitions: run_repetitions.max(1),
         steps_per_run: steps,

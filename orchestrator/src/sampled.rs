@@ -95,13 +95,12 @@ pub fn one_step_map(scenario: &Scenario, gains: &Gains, k: f64, h: f64) -> LoopM
     design::loop_map::one_step_map(&parts(scenario, gains), k, h)
 }
 
+/// A stiffness and the loop's one-step map there.
+type StiffnessMap = (f64, DMatrix<f64>);
+
 /// The maps on the stiffness grid K̲..K̄ at step h (nodes, then the midpoints between them),
 /// without the coordinates nothing depends on.
-fn grid_maps(
-    scenario: &Scenario,
-    gains: &Gains,
-    h: f64,
-) -> (Vec<(f64, DMatrix<f64>)>, Vec<(f64, DMatrix<f64>)>) {
+fn grid_maps(scenario: &Scenario, gains: &Gains, h: f64) -> (Vec<StiffnessMap>, Vec<StiffnessMap>) {
     let (k_min, k_max) = (gains.polytope.k_min, gains.polytope.k_max);
     let k_at = |x: f64| k_min + (k_max - k_min) * x / (GRID_POINTS - 1) as f64;
     let map = |k: f64| (k, one_step_map(scenario, gains, k, h).reduced().matrix);

@@ -58,6 +58,11 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         report.design_ms,
         5.0 / report.design_ms
     );
+    println!(
+        "  certificate  {:>12.3} ms        (design + certificate target <= 100 ms: {:.2}x)",
+        report.certificate_ms,
+        100.0 / (report.design_ms + report.certificate_ms)
+    );
     if in_process {
         write_json(json.as_deref(), &report)?;
         return Ok(());
