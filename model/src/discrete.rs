@@ -65,6 +65,25 @@ impl AffineInputStep {
         }
     }
 
+    /// z(h) of the same ODE for one z(0) and one input, from the exponential of the 6 × 6
+    /// [[F·h, g₀·h, (g₁ − g₀)·h], [0, 0, 0], [0, 1, 0]] (the state [z, 1, s]): an eighth of the
+    /// work of [`AffineInputStep::new`], for dynamics that change every step.
+    pub fn advance(
+        f: &Matrix4<f64>,
+        h: f64,
+        z: &Vector4<f64>,
+        g0: &Vector4<f64>,
+        g1: &Vector4<f64>,
+    ) -> Vector4<f64> {
+        let mut m = SMatrix::<f64, 6, 6>::zeros();
+        m.fixed_view_mut::<4, 4>(0, 0).copy_from(&(f * h));
+        m.fixed_view_mut::<4, 1>(0, 4).copy_from(&(g0 * h));
+        m.fixed_view_mut::<4, 1>(0, 5).copy_from(&((g1 - g0) * h));
+        m[(5, 4)] = 1.0;
+        let e = m.exp();
+        e.fixed_view::<4, 4>(0, 0) * z + e.fixed_view::<4, 1>(0, 4)
+    }
+
     /// z(h) from z(0) and the input at both ends of the step.
     #[inline]
     pub fn apply(&self, z: &Vector4<f64>, g0: &Vector4<f64>, g1: &Vector4<f64>) -> Vector4<f64> {

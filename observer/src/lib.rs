@@ -258,7 +258,7 @@ impl Observer {
                 self.derivative(&origin, y0, k, u),
                 self.derivative(&origin, y1, k, u),
             );
-            return AffineInputStep::new(&f, h).apply(&self.estimate, &g0, &g1);
+            return AffineInputStep::advance(&f, h, &self.estimate, &g0, &g1);
         }
         // First-order hold of the measurement between the samples (tau in [0, h]).
         self.integrate_rk4(|tau, z| {

@@ -92,3 +92,17 @@ fn the_rk4_step_in_matrix_form_is_the_rk4_the_observer_of_older_recordings_ran()
         );
     }
 }
+
+#[test]
+fn advancing_one_state_is_the_step_of_the_matrices() {
+    let f = pantograph().a(4_000.0);
+    let (g0, g1) = (
+        Vector4::new(0.0, 2.0, 0.0, 9.0),
+        Vector4::new(1.0, -1.0, 0.0, 4.0),
+    );
+    let z0 = Vector4::new(0.02, 0.1, 0.01, -0.3);
+    let h = 0.003;
+    let a = AffineInputStep::new(&f, h).apply(&z0, &g0, &g1);
+    let b = AffineInputStep::advance(&f, h, &z0, &g0, &g1);
+    assert!((a - b).norm() <= 1e-13 * a.norm(), "{a} vs {b}");
+}
