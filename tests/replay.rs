@@ -436,3 +436,80 @@ fn the_recorded_gains_are_the_ones_replayed() {
     };
     assert_eq!(k1(&replayed), k1(&original) * 1.01);
 }
+
+/// The observer's integration as a recording's Instantiate says it.
+fn recorded_integration(bytes: &[u8]) -> protocol::ObserverIntegration {
+    let m = mcap::MessageStream::new(bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .find(|m| m.channel.topic == "/instantiate")
+        .unwrap();
+    let i: protocol::wire::pb::Instantiate = protocol::wire::decode(&m.data).unwrap();
+    protocol::wire::Instantiation::from_message(&i)
+        .unwrap()
+        .observer_integration
+}
+
+/// Recordings made before protocol 4 integrated the observer with RK4 substeps. One made so (the
+/// paper run with RK4 gains, written by the library) replays with the RK4 it recorded, byte for
+/// byte, distributed and in-process; its observer messages are not those of the exact
+/// integration a new run uses, so an identical replay shows that the replay used the recorded
+/// integration.
+#[test]
+fn a_recording_with_the_rk4_observer_of_earlier_versions_replays_with_its_rk4() {
+    use orchestrator::recording::{Recorder, RecordingInfo};
+    let _serial = common::one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scenario = repo().join("scenarios/paper.toml");
+    let record = |name: &str, integration: protocol::ObserverIntegration| {
+        let mut prepared = orchestrator::prepare(&scenario).unwrap();
+        prepared.gains.observer_integration = integration;
+        let path = d.join(name);
+        let info = RecordingInfo {
+            scenario_file: &scenario,
+            scenario: &prepared.scenario,
+            design_json: prepared.design_json.clone(),
+            mode: "distributed",
+        };
+        let mut recorder = Recorder::create(&path, &info).unwrap();
+        orchestrator::run_in_process(&prepared, None, Some(&mut recorder), |_| {}).unwrap();
+        recorder.finish().unwrap();
+        fs::read(path).unwrap()
+    };
+    let rk4 = protocol::ObserverIntegration::Rk4 { substeps: 8 };
+    let old = record("rk4.mcap", rk4);
+    let new = record("exact.mcap", protocol::ObserverIntegration::Exact);
+    assert_eq!(recorded_integration(&old), rk4);
+    assert_eq!(
+        recorded_integration(&new),
+        protocol::ObserverIntegration::Exact
+    );
+    let (old_rec, new_rec) = (
+        orchestrator::recording::Recording::open(&d.join("rk4.mcap")).unwrap(),
+        orchestrator::recording::Recording::open(&d.join("exact.mcap")).unwrap(),
+    );
+    let differ = orchestrator::replay::compare_steps(&old_rec, &new_rec);
+    assert!(differ.differing > 0, "RK4 and exact steps are identical");
+    assert_eq!(
+        differ.first.map(|f| f.topic),
+        Some("/observer/out".to_string())
+    );
+    for extra in [&[][..], &["--in-process"][..]] {
+        let mut args = vec!["replay", "rk4.mcap"];
+        args.extend(extra);
+        let o = run(Path::new(BIN), d, &args);
+        assert!(o.status.success(), "{extra:?}: {}{}", o.stdout, o.stderr);
+        assert!(
+            o.stdout.contains("identical: 15003 step messages"),
+            "{extra:?}: {}",
+            o.stdout
+        );
+        assert!(
+            o.stdout
+                .contains("observer integration: recorded RK4 with 8 substeps per step"),
+            "{extra:?}: {}",
+            o.stdout
+        );
+    }
+}

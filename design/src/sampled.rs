@@ -61,6 +61,9 @@ pub struct SampledCertificate {
     /// The Lyapunov equations did not certify and the loop is larger than the SDP's bound, so
     /// the SDP was not tried.
     pub beyond_sdp: bool,
+    /// The SDP stopped at its work bound ([`SdpBound`]) without an answer: the solver's status
+    /// and the bound, for the refusal to name.
+    pub sdp_stopped: Option<String>,
     /// Dimension of the loop state.
     pub states: usize,
 }
@@ -251,6 +254,7 @@ pub fn spectral_only(grid: &[(f64, DMatrix<f64>)]) -> SampledCertificate {
         attempted: false,
         method: None,
         beyond_sdp: false,
+        sdp_stopped: None,
         states: grid.first().map_or(0, |(_, m)| m.nrows()),
     }
 }
@@ -282,8 +286,13 @@ pub fn certify(maps: &LoopMaps, bound: &SdpBound) -> Result<SampledCertificate, 
     // A numerical stop is not an answer: solved again demanding less decay (a smaller share of
     // the spectral margin) before the loop is reported not certified.
     for share in SDP_SHARES {
-        let Some(v) = sdp(maps, &d, spectral, share, bound)? else {
-            continue;
+        let v = match sdp(maps, &d, spectral, share, bound)? {
+            Sdp::Solved(v) => v,
+            Sdp::Failed => continue,
+            Sdp::AtBound(why) => {
+                out.sdp_stopped = Some(why);
+                break;
+            }
         };
         let c = v.contraction(maps, &d);
         if out.contraction.is_nan() || c < out.contraction {
@@ -310,19 +319,28 @@ fn lyapunov_equations(maps: &LoopMaps, d: &[f64]) -> Option<Lyapunov> {
     Some(Lyapunov { nodes })
 }
 
+/// What one solve of the SDP gave.
+enum Sdp {
+    Solved(Lyapunov),
+    /// Stopped without a solution (numerically, or certified infeasible at this share).
+    Failed,
+    /// Stopped at its work bound: the status and the bound.
+    AtBound(String),
+}
+
 /// Nodes of the SDP: the grid's ends and three interior nodes, evenly spaced.
 const SDP_NODES: usize = 5;
 
 /// P(k) = P0 + θ(k)·P1 (θ from −1 at K̲ to 1 at K̄) with P ⪰ I and
 /// M(k)ᵀ P(k') M(k) ⪯ r² P(k) at [`SDP_NODES`] nodes, r² = 1 − share·(1 − ρ²) for the grid's
-/// worst ρ; None when the solver stops without a solution or past its bound.
+/// worst ρ.
 fn sdp(
     maps: &LoopMaps,
     d: &[f64],
     spectral: f64,
     share: f64,
     bound: &SdpBound,
-) -> Result<Option<Lyapunov>, DesignError> {
+) -> Result<Sdp, DesignError> {
     let (k_min, k_max) = maps.k_range();
     let theta = |k: f64| {
         if k_max > k_min {
@@ -377,12 +395,21 @@ fn sdp(
     }
     p.max_iterations(bound.max_iterations);
     p.time_limit(bound.max_seconds);
-    let Ok(solution) = p.solve() else {
-        return Ok(None);
+    let solution = match p.solve() {
+        Ok(solution) => solution,
+        Err(lmi::LmiError::NumericalFailure { status, iterations })
+            if status.contains("MaxIterations") || status.contains("MaxTime") =>
+        {
+            return Ok(Sdp::AtBound(format!(
+                "{status} after {iterations} iterations (bound: {} iterations, {} s)",
+                bound.max_iterations, bound.max_seconds
+            )));
+        }
+        Err(_) => return Ok(Sdp::Failed),
     };
     let (p0, p1) = (x0.value(&solution.x), x1.value(&solution.x));
     // Affine in k: its values at the two ends, interpolated, are the same function.
-    Ok(Some(Lyapunov {
+    Ok(Sdp::Solved(Lyapunov {
         nodes: vec![(k_min, &p0 - &p1), (k_max, &p0 + &p1)],
     }))
 }

@@ -95,7 +95,7 @@ pub enum OrchestratorError {
     },
     #[error("{}: the recorded scenario solved again here is not the recorded design: {summary}", path.display())]
     Resolve { path: PathBuf, summary: String },
-    #[error("{}: simulation.step = {step} s: the sampled loop is not certified at this step (largest spectral radius of its one-step maps {spectral_radius:.6}{}){}{}; pass --uncertified to run it anyway", path.display(), if contraction.is_finite() { format!(", Lyapunov contraction {contraction:.6}") } else { ", no Lyapunov function found".to_string() }, limit.map_or(String::new(), |l| format!("; the largest certified step is {l:.4} s")), spectral_limit.map_or(String::new(), |l| format!("; a frozen-stiffness loop turns unstable beyond {l:.4} s")))]
+    #[error("{}: simulation.step = {step} s: the sampled loop is not certified at this step (largest spectral radius of its one-step maps {spectral_radius:.6}{}){}{}{}; pass --uncertified to run it anyway", path.display(), if contraction.is_finite() { format!(", Lyapunov contraction {contraction:.6}") } else { ", no Lyapunov function found".to_string() }, limit.map_or(String::new(), |l| format!("; the largest certified step is {l:.4} s")), spectral_limit.map_or(String::new(), |l| format!("; a frozen-stiffness loop turns unstable beyond {l:.4} s")), sdp_stopped.as_ref().map_or(String::new(), |why| format!("; the certificate stage (its SDP) stopped at its work bound, {why}, without deciding: a smaller simulation.step or another observer.gamma gives it another loop")))]
     Uncertified {
         path: PathBuf,
         step: f64,
@@ -103,6 +103,8 @@ pub enum OrchestratorError {
         spectral_limit: Option<f64>,
         spectral_radius: f64,
         contraction: f64,
+        /// The certificate's SDP stopped at its work bound (status and bound).
+        sdp_stopped: Option<String>,
     },
     #[error("{}: the designed loop is {verdict} on the finite-element line at rest at the {place} (s = {position} m): its response to a kick grows at {growth_rate:+.3}/s at {frequency:.2} Hz, smallest contact force {min_force:.1} N (orchestrator design prints the check); pass --uncertified to run it anyway", path.display())]
     UnstableAtRest {

@@ -10,6 +10,7 @@
 use std::fmt::Write as _;
 
 use protocol::wire::{self, pb, Instantiation};
+use protocol::ObserverIntegration;
 
 use crate::engine::Gains;
 use crate::recording::Recording;
@@ -38,8 +39,12 @@ pub struct ResolveCheck {
     pub controller: f64,
     /// ‖ΔL‖∞ / ‖L‖∞ over every observer gain.
     pub observer: f64,
-    /// Whether the polytope and the observer's integration are the same.
-    pub structure_equal: bool,
+    /// Whether the polytopes are the same.
+    pub polytope_equal: bool,
+    /// (recorded, this version's) observer integration, when they differ: a recording made
+    /// before protocol 4 integrated with RK4. Not a design difference: the replay runs the
+    /// recorded integration, which every participant still implements.
+    pub integration: Option<(ObserverIntegration, ObserverIntegration)>,
     /// Why the re-solve failed, if it did (its a-posteriori checks included).
     pub failed: Option<String>,
     /// The OpenBLAS kernel of this machine and the one recorded (when the file says).
@@ -51,7 +56,7 @@ impl ResolveCheck {
     /// Within the solver's accuracy: re-solved, checks passed, same structure, gains close.
     pub fn within_tolerance(&self) -> bool {
         self.failed.is_none()
-            && self.structure_equal
+            && self.polytope_equal
             && self.controller <= RESOLVE_TOLERANCE
             && self.observer <= RESOLVE_TOLERANCE
     }
@@ -78,15 +83,33 @@ impl ResolveCheck {
                      tolerance {RESOLVE_TOLERANCE:.0e}; checks passed{} ({kernels})",
                     self.controller,
                     self.observer,
-                    if self.structure_equal {
+                    if self.polytope_equal {
                         ""
                     } else {
-                        "; polytope or observer integration DIFFER"
+                        "; polytope DIFFERS"
                     },
                 );
             }
         }
+        if let Some((recorded, here)) = self.integration {
+            let _ = writeln!(
+                s,
+                "observer integration: recorded {}, this version {}; the replay runs the \
+                 recorded one",
+                describe(recorded),
+                describe(here)
+            );
+        }
         s
+    }
+}
+
+fn describe(integration: ObserverIntegration) -> String {
+    match integration {
+        ObserverIntegration::Exact => "exact (matrix exponential per step)".to_string(),
+        ObserverIntegration::Rk4 { substeps } => {
+            format!("RK4 with {substeps} substeps per step (recordings before protocol 4)")
+        }
     }
 }
 
@@ -120,7 +143,8 @@ fn controller_values(g: &Gains) -> Vec<f64> {
     v
 }
 
-/// Compares a re-solved design with the recorded gains.
+/// Compares a re-solved design with the recorded gains: K's and L's relative differences, and
+/// whether the polytopes are equal.
 pub fn compare(recorded: &Gains, resolved: &Gains) -> (f64, f64, bool) {
     let controller =
         relative_difference(&controller_values(recorded), &controller_values(resolved));
@@ -129,9 +153,7 @@ pub fn compare(recorded: &Gains, resolved: &Gains) -> (f64, f64, bool) {
     } else {
         f64::INFINITY
     };
-    let structure = recorded.polytope == resolved.polytope
-        && recorded.observer_integration == resolved.observer_integration;
-    (controller, observer, structure)
+    (controller, observer, recorded.polytope == resolved.polytope)
 }
 
 /// The recorded Instantiate, decoded (None for a file without one).
@@ -171,7 +193,8 @@ pub fn prepare(
     let mut check = ResolveCheck {
         controller: 0.0,
         observer: 0.0,
-        structure_equal: true,
+        polytope_equal: true,
+        integration: None,
         failed: None,
         kernel: design::blas_kernel(),
         recorded_kernel: recording.blas_kernel.clone(),
@@ -179,10 +202,14 @@ pub fn prepare(
     match (&resolved, &recorded) {
         (Err(e), _) => check.failed = Some(e.to_string()),
         (Ok(d), Some(r)) => {
-            let (c, o, s) = compare(r, &Gains::of(d));
+            let here = Gains::of(d);
+            let (c, o, s) = compare(r, &here);
             check.controller = c;
             check.observer = o;
-            check.structure_equal = s;
+            check.polytope_equal = s;
+            if r.observer_integration != here.observer_integration {
+                check.integration = Some((r.observer_integration, here.observer_integration));
+            }
         }
         (Ok(_), None) => {}
     }

@@ -56,6 +56,10 @@ impl LoopCertificate {
                  of at most {} states, this one has {})",
                 c.contraction, SDP_BOUND.max_states, c.states
             ),
+            (false, true) if c.sdp_stopped.is_some() => format!(
+                "NOT decided: the certificate's SDP stopped at its work bound ({})",
+                c.sdp_stopped.as_deref().unwrap_or_default()
+            ),
             (false, true) if c.contraction.is_finite() => {
                 format!("NOT certified, Lyapunov contraction {:.6}", c.contraction)
             }
@@ -308,6 +312,7 @@ pub fn require(
         spectral_limit: out.spectral_limit,
         spectral_radius: out.certificate.spectral_radius,
         contraction: out.certificate.contraction,
+        sdp_stopped: at_step.certificate.sdp_stopped.clone(),
     })
 }
 

@@ -8,7 +8,9 @@
 use protocol::scenario::ObserverForm;
 use protocol::Scenario;
 
-use crate::{design, DesignError};
+use plant_model::Polytope;
+
+use crate::{design, design_for, DesignError};
 
 fn paper() -> Scenario {
     super::paper()
@@ -39,7 +41,7 @@ fn plants() -> Vec<(String, Scenario)> {
 }
 
 #[derive(Debug, PartialEq)]
-enum Outcome {
+pub(super) enum Outcome {
     Designed,
     /// With the largest feasible value the design reports, when there is one.
     Infeasible(Option<f64>),
@@ -49,8 +51,12 @@ enum Outcome {
 
 /// Designs `s`: designed (every check passed) or reported infeasible with the largest feasible
 /// value; anything else is a false rejection and fails the test.
-fn outcome(what: &str, s: &Scenario) -> Outcome {
-    match design(s) {
+pub(super) fn outcome(what: &str, s: &Scenario, polytope: Option<Polytope>) -> Outcome {
+    let designed = match polytope {
+        Some(p) => design_for(s, p),
+        None => design(s),
+    };
+    match designed {
         Ok(_) => Outcome::Designed,
         Err(DesignError::Solve {
             source: lmi::LmiError::Infeasible { .. },
@@ -97,7 +103,7 @@ fn every_grid_point_designs_or_is_reported_infeasible_and_none_fails_by_rounding
                 s.observer.gamma = gamma;
                 s.observer.form = form;
                 let what = format!("{name}, {form:?} observer, gamma {gamma}");
-                let o = outcome(&what, &s);
+                let o = outcome(&what, &s, None);
                 count(&o, &mut wrong);
                 match o {
                     Outcome::Designed => {
@@ -135,7 +141,7 @@ fn every_grid_point_designs_or_is_reported_infeasible_and_none_fails_by_rounding
                 let mut s = base.clone();
                 s.controller.alpha = alpha;
                 s.controller.beta = beta;
-                let o = outcome(&format!("{name}, alpha {alpha}, beta {beta}"), &s);
+                let o = outcome(&format!("{name}, alpha {alpha}, beta {beta}"), &s, None);
                 count(&o, &mut wrong);
                 if o != Outcome::Designed {
                     failed += 1;

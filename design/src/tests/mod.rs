@@ -8,6 +8,7 @@ use protocol::{ObserverGains, Scenario};
 use crate::{design, design_for, Design, DesignError, DesignReport};
 use plant_model::Polytope;
 
+mod fe_grid;
 mod grid;
 
 fn paper() -> Scenario {
