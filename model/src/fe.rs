@@ -163,8 +163,13 @@ pub struct FeLine {
 /// What a line is built from: the FE text, the force and the route, compared bit for bit.
 type LineKey = (String, u64, u64, u64);
 
-/// The last line built in this process.
-static LINE_CACHE: Mutex<Option<(LineKey, Arc<FeLine>)>> = Mutex::new(None);
+/// How many lines the process keeps: a run's own line and the standing ones of its check at rest
+/// (`orchestrator`'s rest check stands the train at two points, over two routes each), so that
+/// none evicts another.
+const LINES_KEPT: usize = 8;
+
+/// The lines built last in this process, the most recently used last.
+static LINE_CACHE: Mutex<Vec<(LineKey, Arc<FeLine>)>> = Mutex::new(Vec::new());
 
 /// The FE catenary of a finite-element scenario with its stiffness over the scenario's route.
 pub fn line(s: &Scenario) -> Result<Arc<FeLine>, String> {
@@ -173,13 +178,20 @@ pub fn line(s: &Scenario) -> Result<Arc<FeLine>, String> {
     let text = s.catenary.fe_data.clone().unwrap_or_default();
     let key = (text, force.to_bits(), s0.to_bits(), s1.to_bits());
     let mut cache = LINE_CACHE.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some((k, line)) = cache.as_ref() {
-        if *k == key {
-            return Ok(line.clone());
-        }
+    if let Some(i) = cache.iter().position(|(k, _)| *k == key) {
+        let entry = cache.remove(i);
+        let line = entry.1.clone();
+        cache.push(entry);
+        return Ok(line);
     }
+    // Built without the lock: the rest check builds its two standing lines side by side.
+    drop(cache);
     let line = Arc::new(build_line(s, force, s0, s1)?);
-    *cache = Some((key, line.clone()));
+    let mut cache = LINE_CACHE.lock().unwrap_or_else(|p| p.into_inner());
+    if cache.len() >= LINES_KEPT {
+        cache.remove(0);
+    }
+    cache.push((key, line.clone()));
     Ok(line)
 }
 

@@ -144,13 +144,25 @@ pub fn check(
     })?;
     let g = &params.geometry;
     let support = (g.evaluated_spans[0] as f64 - 1.0) * g.span_length;
-    let points = [
+    let places = [
         ("support", support),
         ("mid-span", support + 0.5 * g.span_length),
-    ]
-    .into_iter()
-    .map(|(place, position)| at_point(scenario, gains, place, position))
-    .collect::<Result<Vec<_>, _>>()?;
+    ];
+    // The two points are independent runs: one thread each (the result is the same as in turn).
+    let points = std::thread::scope(|scope| {
+        let runs: Vec<_> = places
+            .into_iter()
+            .map(|(place, position)| {
+                scope.spawn(move || at_point(scenario, gains, place, position))
+            })
+            .collect();
+        runs.into_iter()
+            .map(|run| match run.join() {
+                Ok(point) => point,
+                Err(panic) => std::panic::resume_unwind(panic),
+            })
+            .collect::<Result<Vec<_>, _>>()
+    })?;
     Ok(Some(RestCheck { points }))
 }
 
