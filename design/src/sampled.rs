@@ -395,6 +395,7 @@ fn sdp(
     }
     p.max_iterations(bound.max_iterations);
     p.time_limit(bound.max_seconds);
+    p.dense_kkt();
     let solution = match p.solve() {
         Ok(solution) => solution,
         Err(lmi::LmiError::NumericalFailure { status, iterations })

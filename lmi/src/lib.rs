@@ -255,7 +255,13 @@ pub struct Problem {
     max_iterations: Option<u32>,
     time_limit: Option<f64>,
     tolerance: Option<f64>,
+    /// Factor the KKT system with faer's supernodal LDLᵀ (see [`Problem::dense_kkt`]).
+    dense_kkt: bool,
 }
+
+/// Iterative-refinement steps per KKT solve of a [`Problem::dense_kkt`] problem (Clarabel's
+/// default is 10; the solution is judged by the caller's check either way).
+const DENSE_KKT_REFINEMENTS: u32 = 2;
 
 /// Clarabel's data of a problem: the constraint matrix A, the vector b, the cones.
 type ConicForm = (CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>);
@@ -279,6 +285,15 @@ impl Problem {
     /// Stop the solver after this many seconds (it then reports a numerical failure).
     pub fn time_limit(&mut self, seconds: f64) {
         self.time_limit = Some(seconds);
+    }
+
+    /// For a problem whose PSD blocks each couple to every variable, so that the KKT matrix is
+    /// essentially dense: factor it with faer's supernodal LDLᵀ on one thread, with fewer
+    /// refinement steps, instead of QDLDL's scalar one. For the sampled-loop certificate that
+    /// is 1.4–1.6× faster (docs/decisions/001-sampled-certificate.md); the design LMIs are sparse
+    /// and stay on QDLDL.
+    pub fn dense_kkt(&mut self) {
+        self.dense_kkt = true;
     }
 
     /// A new n×n symmetric matrix variable.
@@ -364,6 +379,12 @@ impl Problem {
         }
         if let Some(t) = self.time_limit {
             builder.time_limit(t);
+        }
+        if self.dense_kkt {
+            builder
+                .direct_solve_method("faer".to_string())
+                .max_threads(1)
+                .iterative_refinement_max_iter(DENSE_KKT_REFINEMENTS);
         }
         let settings = builder
             .verbose(false)
