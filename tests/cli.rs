@@ -338,3 +338,33 @@ fn the_socket_ring_runs_through_three_processes() {
         }
     }
 }
+
+#[test]
+fn docs_cli_md_is_current_and_names_every_subcommand() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = orchestrator(dir.path(), &["cli-reference", "--out", "CLI.md"]);
+    assert!(out.status.success(), "{}", out.stderr);
+    let generated = fs::read_to_string(dir.path().join("CLI.md")).unwrap();
+    let committed = fs::read_to_string(repo().join("docs/CLI.md")).unwrap();
+    assert!(
+        generated == committed,
+        "docs/CLI.md is stale: regenerate it with `target/release/orchestrator cli-reference --out docs/CLI.md`"
+    );
+    // Independently of the generator: every command `--help` lists has its section.
+    let help = orchestrator(dir.path(), &["--help"]);
+    assert!(help.status.success(), "{}", help.stderr);
+    let commands: Vec<&str> = help
+        .stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .collect();
+    assert!(commands.len() >= 15, "{commands:?}");
+    for c in commands {
+        let heading = format!("## `orchestrator {c}`");
+        assert!(committed.contains(&heading), "docs/CLI.md lacks {heading}");
+    }
+}

@@ -128,7 +128,7 @@ impl SymBand {
 /// the result does not depend on the vector width).
 ///
 /// Why: the HHT right-hand side needs M·p + K·q every substep. The column-wise
-/// [`SymBand::matvec`] updates each y[i] from 8 columns (a chain of read–modify–writes) and
+/// [`SymBand::matvec`] updates each `y[i]` from 8 columns (a chain of read–modify–writes) and
 /// multiplies all the band's zeros: the two wires are coupled only by the droppers, which are
 /// in neither M nor K, so sub-diagonals 2, 6 and 7 are empty and skipped here. Rows go in
 /// blocks that keep y, p and q in the L1 cache across the passes.

@@ -9,7 +9,7 @@
 //! frame feels the actuator force u in total, exactly as the lumped plants' frame does (a
 //! passive pantograph is u ≡ F_s, the FE run's static state).
 //!
-//! # Outputs (the lumped plants' [`PlantOutput`] shape)
+//! # Outputs (the lumped plants' [`PlantOutput`](protocol::signals::PlantOutput) shape)
 //!
 //! - `position` s(t_k), `force` the FE contact force λ (≥ 0: the penalty contact is unilateral);
 //! - `stiffness` the FE catenary's static stiffness k(s) = F_s / uplift(s) under F_s (the secant

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use orchestrator::OrchestratorError;
 
 mod cmd;
@@ -64,6 +64,9 @@ enum Command {
     /// it where all can reach it and start the orchestrator and the participants with
     /// `--mode client --connect <its endpoint>`.
     Router(cmd::router::Args),
+    /// Write the command-line reference (docs/CLI.md) as Markdown.
+    #[command(hide = true)]
+    CliReference(cmd::cli_reference::Args),
     /// One node of the raw ring (started by `bench`).
     #[command(hide = true)]
     RingNode(cmd::ring_node::Args),
@@ -108,6 +111,7 @@ fn execute(command: Command) -> Result<(), OrchestratorError> {
         Command::Schema(args) => cmd::schema::execute(args),
         Command::Certs(args) => cmd::certs::execute(args),
         Command::Router(args) => cmd::router::execute(args),
+        Command::CliReference(args) => cmd::cli_reference::execute(args, &Cli::command()),
         Command::RingNode(args) => cmd::ring_node::execute(args),
     }
 }

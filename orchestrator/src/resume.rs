@@ -251,7 +251,7 @@ pub struct ResumeOptions {
     pub from_step: u64,
     /// In-process whatever the recorded mode.
     pub in_process: bool,
-    /// Where the resumed run is recorded (default recordings/<stem>-<UTC time>.mcap).
+    /// Where the resumed run is recorded (default `recordings/<stem>-<UTC time>.mcap`).
     pub record: Option<PathBuf>,
     pub csv: Option<PathBuf>,
     /// The recorded gains (default) or the scenario solved again here.

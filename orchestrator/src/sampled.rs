@@ -229,7 +229,7 @@ pub fn stiffness_rate(scenario: &Scenario) -> Result<f64, String> {
     Ok(rate)
 }
 
-/// The largest step the certificate holds for, by bisection to 1 % (see [`largest_step`]).
+/// The largest step the certificate holds for, by bisection to 1 % (see `largest_step`).
 pub fn certified_limit(
     path: &std::path::Path,
     scenario: &Scenario,

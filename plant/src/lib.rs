@@ -1,5 +1,5 @@
 //! The plant participant of the PAC co-simulation: the model of `plant-model` (re-exported here
-//! under the same paths), hosted over Zenoh ([`wire`]), exported as an FMU or replaced by an
+//! under the same paths), hosted over Zenoh ([`host`]), exported as an FMU or replaced by an
 //! external one ([`fmi::export`], [`fmi::external`]), its stiffness maps plotted
 //! ([`spatial::plot`]).
 

@@ -11,7 +11,7 @@ use crate::RuntimeError;
 /// Connection options every participant binary (and the orchestrator) accepts.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ZenohArgs {
-    /// Run id: all keys are scoped under pac/<run>/.
+    /// Run id: all keys are scoped under `pac/<run>/`.
     #[arg(long, default_value = "default")]
     pub run: String,
     /// Endpoint to connect to (repeatable), e.g. tcp/orchestrator-host:7447; in client mode,
@@ -36,13 +36,9 @@ pub struct ZenohArgs {
     /// participant slower than this, or a link cut for longer, ends the run with the step named.
     #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
     pub step_timeout: f64,
-    /// Zenoh's low-latency unicast transport instead of the queued one: about 25 % more steps/s
-    /// on a 2-core machine, but in Zenoh 1.10 it now and then wedges a process: it sends a
-    /// declaration synchronously under the routing tables' write lock, while the receive worker
-    /// that would drive the link waits for that lock (1 of 2 400 local runs here; the run fails
-    /// after the 10 s lease). With several sessions in a process it wedged half the sweep runs,
-    /// so `serve` and `sweep` never use it (README, "Transport"). A link is low-latency only
-    /// when both ends ask for it.
+    /// Zenoh's low-latency unicast transport instead of the queued one: faster per step, but
+    /// it can wedge a process (docs/DISTRIBUTED.md, "Transport"), so `serve` and `sweep` never
+    /// use it. A link is low-latency only when both ends ask for it.
     #[arg(long = "low-latency-transport")]
     pub low_latency: bool,
     /// The queued transport: the default; accepted so that scripts that asked for it still run.

@@ -11,7 +11,7 @@
 //! A participant killed mid-run takes its unsent batch with it. Its outputs of those steps
 //! were received by the others, which retain the last [`RETAINED`] of each input; on
 //! `COMMAND_SALVAGE` (the orchestrator noticed the loss) they send them, and the orchestrator
-//! keeps every step that was computed ([`Reorder`] takes each step once, in order).
+//! keeps every step that was computed (`Reorder` takes each step once, in order).
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -238,7 +238,7 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
 ///   ("Unable to find transport for link event", `api::admin`; its errors stay visible);
 /// - a message or declaration naming a key-expression id the receiving face does not know
 ///   ("Route data with unknown scope", "Unknown wire expr", …), dropped by their text in
-///   [`ChurnFilter`]: the other logs of those modules stay visible.
+///   `ChurnFilter`: the other logs of those modules stay visible.
 ///
 /// A participant's real failure reaches the user as an error of this program naming the role
 /// and step (a lost liveliness token, a step timeout), not through these logs; `RUST_LOG`

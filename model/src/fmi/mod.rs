@@ -2,7 +2,7 @@
 //!
 //! - [`variables`]: the one variable table (name, value reference, causality, …) that defines
 //!   the model; [`description`] writes modelDescription.xml for FMI 2.0 and 3.0 from it.
-//! - [`unit`]: [`PlantUnit`], the FMI 3.0 co-simulation state machine around [`crate::Plant`].
+//! - [`unit`](mod@unit): [`PlantUnit`], the FMI 3.0 co-simulation state machine around [`crate::Plant`].
 //! - In the `plant` crate (it needs zip and libloading): `plant::fmi::export`, the FMU archive
 //!   around the `plant-fmu` shared library, and `plant::fmi::external`, any co-simulation FMU
 //!   (FMI 3 or 2) loaded from its archive, as an

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod certs;
+pub mod cli_reference;
 pub mod compare;
 pub mod design;
 pub mod export;

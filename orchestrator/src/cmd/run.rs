@@ -52,10 +52,10 @@ pub struct Args {
     pub uncertified: bool,
     /// The CPU the three local participants share: `auto` (of the CPUs this process may use,
     /// when two or more, the one the fewest processes are pinned to, the last on a tie), `off`
-    /// (wherever the system puts them) or a CPU number. A step hands over from thread to thread
-    /// nine times; on one CPU each hand-over is a context switch, across CPUs the wake-up of an
-    /// idle one. Pinned, they run under SCHED_BATCH, so that a woken thread does not preempt the
-    /// one that woke it (README, Benchmarks).
+    /// (wherever the system puts them) or a CPU number. Pinned, they run under SCHED_BATCH.
+    // A step hands over from thread to thread nine times: on one CPU each hand-over is a
+    // context switch, across CPUs the wake-up of an idle one; SCHED_BATCH keeps a woken thread
+    // from preempting the one that woke it (docs/BENCHMARKS.md).
     #[arg(long, value_name = "auto|off|N", default_value_t = runtime::affinity::LoopCpu::Auto)]
     pub loop_cpu: runtime::affinity::LoopCpu,
 }

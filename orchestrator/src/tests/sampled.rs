@@ -201,4 +201,3 @@ fn fast_and_slow_observers_of_the_paper_loop_are_certified_at_its_step() {
         assert!(c.certified, "gamma = {gamma}: {c:?}");
     }
 }
-
