@@ -1,4 +1,4 @@
-//! Finite-element catenary for the high-fidelity plant (issue 8), validated against the
+//! Finite-element catenary for the high-fidelity plant, validated against the
 //! EN 50318:2002 reference model.
 //!
 //! # Model

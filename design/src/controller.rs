@@ -209,7 +209,7 @@ fn synthesize_with(
 /// Problem (10) in scaled coordinates with the vertex LMIs `which` (indices into CONSTRAINTS).
 /// Bound on X_s when (10) is unbounded (a region the open loop already meets leaves every
 /// multiple of a solution a solution, and trace X has no maximum: Clarabel reports
-/// DualInfeasible, which the design used to report as "no alpha is feasible"). Shrinking a
+/// DualInfeasible, which would read as "no alpha is feasible"). Shrinking a
 /// solution keeps (10), so the bound loses no feasible region.
 const X_BOUND_WHEN_UNBOUNDED: f64 = 1.0;
 

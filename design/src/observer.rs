@@ -340,8 +340,8 @@ struct Scaled {
 
 /// Bound on P_s when (14) is unbounded: for a γ below the plant's own decay rate (e.g. γ = 0
 /// with a 6 kg head on a 2 000 N/m line) a common Lyapunov P of A + γI exists, every multiple
-/// of it satisfies (14), and maximising trace P has no solution (Clarabel: DualInfeasible; the
-/// design used to report "infeasible even for gamma = 0"). Shrinking a solution keeps (14), so
+/// of it satisfies (14), and maximising trace P has no solution (Clarabel: DualInfeasible,
+/// which would read as "infeasible even for gamma = 0"). Shrinking a solution keeps (14), so
 /// the bound loses no feasible rate; P_s is of order one where the problem is bounded.
 const P_BOUND_WHEN_UNBOUNDED: f64 = 1.0;
 

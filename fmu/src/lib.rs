@@ -1,4 +1,4 @@
-//! The plant as a co-simulation FMU (issue 6): hand-written `extern "C"` entry points of
+//! The plant as a co-simulation FMU: hand-written `extern "C"` entry points of
 //! FMI 2.0 ([`fmi2`]) and FMI 3.0 ([`fmi3`]) in one shared library (their symbol names do not
 //! clash), over the plant's FMI state machine [`plant_model::fmi::PlantUnit`].
 //!

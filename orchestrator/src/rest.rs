@@ -1,5 +1,5 @@
 //! The closed loop on the finite-element catenary at rest: is the design stable on the line it
-//! will run on, checked before it runs (issue 12, item 4).
+//! will run on, checked before it runs.
 //!
 //! # What is measured
 //!

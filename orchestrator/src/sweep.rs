@@ -119,9 +119,9 @@ pub fn run_cases(
     jobs: usize,
     args: &ZenohArgs,
 ) -> Vec<Result<SweepRow, OrchestratorError>> {
-    // One session for every run of the sweep: a run of its own session paid for opening it,
-    // for the services' gossip to find it before its Instantiate got through (5-20 ms), and
-    // for closing it (6-12 ms), next to runs of 150-250 ms (2026-12-20).
+    // One session for every run of the sweep: a run of its own session pays for opening it,
+    // for the services' gossip to find it before its Instantiate gets through, and for closing
+    // it, next to runs of a few hundred ms (docs/decisions/010-zenoh-runtime-threads.md).
     let shared = ZenohArgs {
         open_before_scouted: true,
         ..runtime::run_args(args, "sweep", &[])
@@ -225,13 +225,12 @@ fn takes_rendezvous(args: &ZenohArgs) -> bool {
 }
 
 /// A session of one job's runs only, and where it listens. In peer mode every session that
-/// gossip names is dialled, so each hosted participant joined the full mesh of the services,
-/// the sweep's session and every run's participants, and each new session's links cut into
-/// the runs stepping on the other CPUs (at `--jobs 2`, Ready after 83 ms against 36 ms alone,
-/// 500 steps in 225 ms against 125 ms; 2026-12-20). At the rendezvous a run's three
-/// participants meet each other and their orchestrator, as a spawned run's do. None if no
-/// address towards the services' hub is found or the session cannot open: the job's runs
-/// then go over the sweep's session.
+/// gossip names is dialled, so without it each hosted participant joins the full mesh of the
+/// services, the sweep's session and every run's participants, and each new session's links
+/// cut into the runs stepping on the other CPUs (docs/decisions/010-zenoh-runtime-threads.md).
+/// At the rendezvous a run's three participants meet each other and their orchestrator, as a
+/// spawned run's do. None if no address towards the services' hub is found or the session
+/// cannot open: the job's runs then go over the sweep's session.
 fn job_rendezvous(args: &ZenohArgs) -> Option<(runtime::Session, Vec<String>)> {
     let ip = args.connect.iter().find_map(|e| local_ip_towards(e))?;
     let port = std::net::TcpListener::bind((ip, 0))

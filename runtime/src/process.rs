@@ -87,12 +87,12 @@ where
 /// Drops, by their text, the Zenoh logs that are routine churn here but share their modules
 /// with logs that are not: a message or declaration naming a key-expression id the receiving
 /// face does not know. Zenoh 1.10 logs it for messages that reach a session closing while
-/// peers still send (eclipse-zenoh/zenoh issue 1050) and for a declaration or message that
-/// overtakes the id's own declaration (issues 2106, 2529); a sweep's per-run sessions open and
-/// close hundreds of times next to running runs: on a loaded 2-core machine 2 of 480 sweep
-/// runs printed one, and CI's soak test (240 runs) met one in 2 of its last 3 runs. What Zenoh drops that way inside a run is not silent: the
-/// run's step timeout, the Ready/Instantiate repeat or the salvage of copies handle it, and a
-/// run that cannot finish fails naming the role.
+/// peers still send (eclipse-zenoh/zenoh#1050) and for a declaration or message that overtakes
+/// the id's own declaration (#2106, #2529), and a sweep's per-run sessions open and close
+/// hundreds of times next to running runs (docs/decisions/010-zenoh-runtime-threads.md). What
+/// Zenoh drops that way inside a run is not silent: the run's step timeout, the
+/// Ready/Instantiate repeat or the salvage of copies handle it, and a run that cannot finish
+/// fails naming the role.
 struct ChurnFilter {
     active: bool,
 }
@@ -100,9 +100,8 @@ struct ChurnFilter {
 /// Zenoh's module and a piece of the text of each dropped log (1.10.2).
 const CHURN: [(&str, &str); 5] = [
     // "Unknown subscriber id=N": the undeclaration of a subscriber that the receiving face
-    // never learned (declared before the two peers were linked). A sweep's runs undeclare
-    // theirs on the sweep's one session (`Link::on_session`); the soak test's services printed
-    // it for 2 of 7 runs of the test on 2026-12-20, every run's rows unchanged.
+    // never learned (declared before the two peers were linked), as a sweep's runs undeclare
+    // theirs on the sweep's one session (`Link::on_session`).
     (
         "zenoh::net::routing::hat::peer::pubsub",
         "Unknown subscriber",
@@ -164,14 +163,12 @@ impl tracing::field::Visit for MessageContains {
 /// link reads and writes one rustls connection from its RX and TX tasks at the same time
 /// (zenoh-link-tls `LinkUnicastTls`, an `UnsafeCell`); while the reader decrypts, rustls holds a
 /// placeholder error in the connection's state, and a write that lands in that window fails with
-/// "handshake not complete" and closes the link: a secured run lost a participant mid-run in 3 of
-/// 10 runs on a loaded 2-core machine. On one worker the two tasks never overlap (0 of 8 under
-/// the same load); plain TCP links are unaffected either way.
+/// "handshake not complete" and closes the link. On one worker the two tasks never overlap;
+/// plain TCP links are unaffected either way.
 ///
 /// The acceptor and network runtimes keep their own threads here; a process of the loop hands
-/// them to the worker as well ([`LOOP_ZENOH_RUNTIME`]): a sweep's orchestrator, then with a
-/// session per run on one worker, got slower at `--jobs 2` and 4 with them handed over
-/// (2026-12-20; it has one session per sweep since).
+/// them to the worker as well ([`LOOP_ZENOH_RUNTIME`]). The measurements behind both choices
+/// are in docs/decisions/010-zenoh-runtime-threads.md.
 pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx))";
 
 /// The Zenoh runtime threads of a process of the loop unless `ZENOH_RUNTIME` is set: as
@@ -180,14 +177,12 @@ pub const DEFAULT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover
 ///
 /// Why only the loop's processes: a link's socket is registered with the reactor of the
 /// runtime that accepted or dialled it, so with Zenoh's `acc` and `net` threads every received
-/// message wakes one of them, which then wakes the receive worker: one more hand-over per hop,
-/// 10–20 µs of CPU and two context switches (`perf sched timehist`, 2026-12-20). A participant
-/// stepping a run has one session and only one thread of its loop with work at a time, so one
-/// worker doing everything costs it nothing. Where the handover was measured as a cost, it
-/// stays off: a sweep's orchestrator (then a session per run) got slower with it, and a
-/// router must transmit on threads of its own ([`ROUTER_ZENOH_RUNTIME`]). On the low-latency
-/// transport it made the wedge described in README "Transport" likelier (2 of about 250 runs);
-/// on the queued transport, the default, 0 of 3 600 replays failed with it (2026-12-20).
+/// message wakes one of them, which then wakes the receive worker: one more hand-over per hop.
+/// A participant stepping a run has one session and only one thread of its loop with work at
+/// a time, so one worker doing everything costs it nothing. Where the handover was measured as
+/// a cost it stays off: a sweep's orchestrator, and a router, which must transmit on threads
+/// of its own ([`ROUTER_ZENOH_RUNTIME`]). On the low-latency transport it makes the wedge of
+/// docs/DISTRIBUTED.md, "Transport", likelier.
 pub const LOOP_ZENOH_RUNTIME: &str =
     "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx))";
 

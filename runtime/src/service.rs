@@ -241,9 +241,8 @@ fn host(program: &std::path::Path, role: Role, run_args: &ZenohArgs, cpu: Option
         .args(run_args.to_args())
         .stdin(std::process::Stdio::null());
     // The loop's settings, as for `orchestrator run`: pinned, `SCHED_BATCH`, and (a participant
-    // process of its own) `LOOP_ZENOH_RUNTIME`. While each sweep run also had an orchestrator
-    // session of its own, these made the soak test's services grow by 13-16 MB over 288 runs
-    // (limit 12); with one session per sweep, +3.9 to +6.3 MB (2026-12-20).
+    // process of its own) `LOOP_ZENOH_RUNTIME`; with one session per sweep they keep the soak
+    // test's services within its memory limit (docs/decisions/010-zenoh-runtime-threads.md).
     if let Some(cpu) = cpu {
         crate::affinity::pin_command(&mut command, cpu, true);
     }

@@ -1,4 +1,4 @@
-//! The plant as an FMI co-simulation unit (issue 6).
+//! The plant as an FMI co-simulation unit.
 //!
 //! - [`variables`]: the one variable table (name, value reference, causality, …) that defines
 //!   the model; [`description`] writes modelDescription.xml for FMI 2.0 and 3.0 from it.
