@@ -206,9 +206,9 @@ fn validate_en50318_prints_the_eight_figures_at_300_kmh() {
 
 /// Issue 12's comparison, measured by `orchestrator compare`: the catenary-aware design on the
 /// FE line at 300 km/h against the passive pantograph through the same actuator, and the same
-/// method on the paper's lumped plant. Bounds: what the design is accepted on (README table:
+/// method on the paper's lumped plant. Bounds: what the design is accepted on (docs/MODELS.md table:
 /// σ 0.77× passive raw and 0.74× filtered 0–20 Hz on the FE line, 0.25× on the paper plant; the
-/// issue's 0.7× is not reached on the FE line at 300 km/h, and the README says why); Fm within
+/// issue's 0.7× is not reached on the FE line at 300 km/h, and docs/MODELS.md says why); Fm within
 /// the issue's 1 N of the target; the figure `--plot` draws.
 #[test]
 fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_plants() {
@@ -271,7 +271,7 @@ fn compare_shows_the_catenary_aware_design_better_than_passive_on_fe_and_lumped_
         }
         // On the FE line, the actuator's reach over the contact force falls with frequency,
         // and what lies from 12 Hz needs more command to cancel than the range holds (what the
-        // README says limits the design); off the FE line there is no gain to state.
+        // docs/MODELS.md says limits the design); off the FE line there is no gain to state.
         let gains: Vec<Option<f64>> = reach
             .iter()
             .map(|b| b["force_per_command"].as_f64())

@@ -48,8 +48,9 @@ use crate::{Check, DesignError, LmiMargin, SolveInfo};
 
 /// Weight ρ of the actuator's force in the H∞ performance output z = [λ, ρ·u]: a newton of
 /// actuator force costs 0.35 N of contact-force deviation. A design choice, measured on the FE
-/// scenarios (README): 0.5 lets the head lose contact at 300 km/h, 0.2 asks the actuator for
-/// forces below its range at 250 km/h; 0.35 keeps both inside at 250, 275 and 300 km/h.
+/// scenarios (docs/decisions/006-fe-controller-design.md): 0.5 lets the head lose contact at
+/// 300 km/h, 0.2 asks the actuator for forces below its range at 250 km/h; 0.35 keeps both
+/// inside at 250, 275 and 300 km/h.
 pub const EFFORT_WEIGHT: f64 = 0.35;
 
 /// Margin of the strict LMIs in scaled coordinates (data of order one): each "≺ 0" is solved as
@@ -68,7 +69,7 @@ pub struct WireModel {
     pub mass: f64,
     /// Wave damping at the contact point, N s/m.
     pub damping: f64,
-    /// Where the values come from (a fit to the FE point receptance, or "massless spring").
+    /// Where the values come from (the contact wire's wave impedance, or "massless spring").
     pub source: String,
 }
 

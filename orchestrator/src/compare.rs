@@ -91,7 +91,7 @@ pub const FILTER_HZ: f64 = plant::fe::catenary_fe::validation::FILTER_HZ;
 
 /// Where the JSON rows split σ, Hz: about the dropper-passing frequency at 250–300 km/h
 /// (droppers 6.5 m apart: 10.7–12.8 Hz), above the head–frame mode and the bandwidth of a
-/// lagged frame actuator behind the head suspension (README, "What it buys").
+/// lagged frame actuator behind the head suspension (docs/MODELS.md, "What it buys, what it costs, and what it does not reach").
 pub const SPLIT_HZ: f64 = 12.0;
 
 /// One run's statistics and its evaluation window.
@@ -350,7 +350,7 @@ fn actuator_reach(
     })
 }
 
-/// The rows as a Markdown table (what the README shows).
+/// The rows as a Markdown table (what docs/MODELS.md shows).
 pub fn table(rows: &[CompareRow]) -> String {
     let mut s = String::from(
         "| scenario | catenary, contact | speed | pantograph | Fm (N) | σ (N) | σ 0–20 Hz (N) | Fm+3σ (N) | Fm−3σ (N) | max (N) | min (N) | contact loss (%) | max \\|u−Fs\\| (N) | saturated (%) |\n\

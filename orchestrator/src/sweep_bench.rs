@@ -4,7 +4,7 @@
 //! certificate, which the sweep does not compute either). All measured in one invocation,
 //! in rounds that alternate the variants, so that the ratios hold in the machine's present
 //! state; each round also times the socket ring (`socket_ring`), which tells that state (fast
-//! at 30 000 rounds/s and more, README "Benchmarks").
+//! at 30 000 rounds/s and more, docs/BENCHMARKS.md).
 
 use std::time::Instant;
 

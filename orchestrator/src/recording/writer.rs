@@ -15,7 +15,7 @@ use protocol::wire::DESCRIPTOR_SET;
 
 use crate::OrchestratorError;
 
-/// The recording's topics, each defined here once (the README's "Recordings" section describes
+/// The recording's topics, each defined here once (docs/RECORDINGS.md describes
 /// them).
 pub mod topic {
     pub const PLANT_OUT: &str = "/plant/out";

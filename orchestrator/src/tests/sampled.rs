@@ -174,7 +174,7 @@ fn the_paper_loop_is_certified_at_1_and_20_ms_and_not_at_40_ms() {
 #[test]
 fn the_instrumented_fe_loop_is_stable_frozen_and_beyond_the_sdp_when_not_certified() {
     // 18 states feed back (the old snapshot coordinates had 26–28). The Lyapunov equations do
-    // not certify it (README, "The sampled-loop certificate"); the SDP is not tried at this size.
+    // not certify it (docs/MODELS.md, "The sampled loop is certified for the step it runs"); the SDP is not tried at this size.
     let p = prepared("fe-active-300kmh.toml");
     let rate = stiffness_rate(&p.scenario).unwrap();
     let c = certify_at(&p.path, &p.scenario, &p.gains, 0.001, rate, &SDP_BOUND).unwrap();

@@ -288,8 +288,8 @@ pub enum ControlMethod {
     #[default]
     Paper,
     /// Mixed H∞ / pole-region state feedback on a model that knows the catenary (static
-    /// stiffness polytope plus the equivalent wire mass and wave damping fitted to the FE point
-    /// receptance) and the declared actuator (crate `design`, module `catenary_aware`).
+    /// stiffness polytope plus the contact wire's wave damping 2·√(T·ρ), from the line's own
+    /// parameters) and the declared actuator (crate `design`, module `catenary_aware`).
     CatenaryAware,
 }
 
