@@ -35,7 +35,7 @@ pub struct ControllerDesign {
     pub grid_real_part: (f64, f64),
     pub grid_points: usize,
     /// The catenary-aware design's model and H∞ bound (None: the paper's design).
-    pub robust: Option<crate::catenary_aware::RobustInfo>,
+    pub robust: Option<crate::wire::RobustInfo>,
 }
 
 struct Data {

@@ -11,6 +11,7 @@ pub mod receptance;
 pub mod report;
 pub mod sampled;
 pub mod scaling;
+mod wire;
 
 use std::time::Instant;
 

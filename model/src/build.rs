@@ -3,12 +3,13 @@
 
 use std::path::Path;
 
-use protocol::scenario::{CatenaryModel, ContactModel, ProfileAxis, DEFAULT_BOUNDS_MARGIN};
+use protocol::scenario::{CatenaryModel, ContactModel, DEFAULT_BOUNDS_MARGIN};
 use protocol::Scenario;
 
 use crate::catenary::{Catenary, TwoStiffness};
+pub use crate::motion::{motion, route};
 use crate::spatial::{MapFormat, SpatialMap};
-use crate::{Contact, SpeedProfile};
+use crate::Contact;
 
 /// The catenary the scenario selects (`catenary.model`).
 pub fn catenary(s: &Scenario) -> Result<Box<dyn Catenary>, String> {
@@ -36,33 +37,11 @@ pub fn spatial_map(s: &Scenario) -> Result<SpatialMap, String> {
     SpatialMap::from_text(text, format, path).map_err(|e| e.to_string())
 }
 
-/// The train's motion (`train.speed_kmh` or `train.speed_profile` + `speed_points`), in m/s.
-pub fn motion(s: &Scenario) -> Result<SpeedProfile, String> {
-    let t = &s.train;
-    let result = match (t.speed_kmh, t.speed_profile, &t.speed_points) {
-        (Some(v), _, _) => SpeedProfile::constant(v / 3.6),
-        (None, Some(axis), Some(points)) => {
-            let points: Vec<(f64, f64)> = points.iter().map(|[x, v]| (*x, v / 3.6)).collect();
-            match axis {
-                ProfileAxis::Time => SpeedProfile::in_time(&points),
-                ProfileAxis::Position => SpeedProfile::in_position(&points),
-            }
-        }
-        _ => return Err("train: no speed given".into()),
-    };
-    result.map_err(|e| format!("train.speed_points: {e}"))
-}
-
 pub fn contact(s: &Scenario) -> Contact {
     match s.catenary.contact {
         ContactModel::Bilateral => Contact::Bilateral,
         ContactModel::Unilateral => Contact::Unilateral,
     }
-}
-
-/// Positions [s(0), s(duration)] the run visits.
-pub fn route(s: &Scenario) -> Result<(f64, f64), String> {
-    Ok(motion(s)?.route(s.simulation.duration))
 }
 
 /// The stiffness bounds [K̲, K̄] the design must cover: eq. (2)'s for two-stiffness; for a map

@@ -173,7 +173,7 @@ static LINE_CACHE: Mutex<Vec<(LineKey, Arc<FeLine>)>> = Mutex::new(Vec::new());
 
 /// The FE catenary of a finite-element scenario with its stiffness over the scenario's route.
 pub fn line(s: &Scenario) -> Result<Arc<FeLine>, String> {
-    let (s0, s1) = crate::build::route(s)?;
+    let (s0, s1) = crate::motion::route(s)?;
     let force = s.controller.target_force;
     let text = s.catenary.fe_data.clone().unwrap_or_default();
     let key = (text, force.to_bits(), s0.to_bits(), s1.to_bits());

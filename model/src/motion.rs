@@ -238,6 +238,28 @@ impl InPosition {
     }
 }
 
+/// The train's motion (`train.speed_kmh` or `train.speed_profile` + `speed_points`), in m/s.
+pub fn motion(s: &protocol::Scenario) -> Result<SpeedProfile, String> {
+    let t = &s.train;
+    let result = match (t.speed_kmh, t.speed_profile, &t.speed_points) {
+        (Some(v), _, _) => SpeedProfile::constant(v / 3.6),
+        (None, Some(axis), Some(points)) => {
+            let points: Vec<(f64, f64)> = points.iter().map(|[x, v]| (*x, v / 3.6)).collect();
+            match axis {
+                protocol::scenario::ProfileAxis::Time => SpeedProfile::in_time(&points),
+                protocol::scenario::ProfileAxis::Position => SpeedProfile::in_position(&points),
+            }
+        }
+        _ => return Err("train: no speed given".into()),
+    };
+    result.map_err(|e| format!("train.speed_points: {e}"))
+}
+
+/// Positions [s(0), s(duration)] the run visits.
+pub fn route(s: &protocol::Scenario) -> Result<(f64, f64), String> {
+    Ok(motion(s)?.route(s.simulation.duration))
+}
+
 #[cfg(test)]
 #[path = "tests/motion.rs"]
 mod tests;

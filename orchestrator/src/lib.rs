@@ -7,6 +7,8 @@ pub mod compare;
 pub mod csv;
 pub mod distributed;
 pub mod engine;
+pub mod in_process;
+pub mod plan;
 pub mod plot;
 pub mod progress;
 pub mod recorded;
@@ -194,14 +196,14 @@ pub fn prepare(path: &Path) -> Result<Prepared, OrchestratorError> {
 }
 
 /// Runs a prepared scenario in-process, writing the CSV if asked; returns the run summary
-/// ([`resume::run_in_process`] with the default plan: no checkpoints, from the first step).
+/// ([`in_process::run`] with the default plan: no checkpoints, from the first step).
 pub fn run_in_process(
     prepared: &Prepared,
     csv: Option<&Path>,
     recorder: Option<&mut recording::Recorder>,
     progress: impl FnMut(u64),
 ) -> Result<Summary, OrchestratorError> {
-    resume::run_in_process(prepared, &resume::Plan::default(), csv, recorder, progress)
+    in_process::run(prepared, &plan::Plan::default(), csv, recorder, progress)
 }
 
 /// The scenario's file stem, for reports and default output names.

@@ -14,205 +14,19 @@
 //! the uninterrupted run's, byte for byte; the new recording holds steps K..N, the scenario, and
 //! metadata `resume` naming FILE and K.
 
-use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 
-use protocol::wire::{self, keys, pb, Instantiation, ResumePoint, Role};
-use runtime::{Link, RuntimeError};
+use protocol::wire::{self, pb, Role};
 
 use crate::distributed::{self, Participants};
-use crate::engine::{Engine, States};
+use crate::engine::States;
+use crate::plan::{Plan, Start};
 use crate::recorded::{DesignSource, ResolveCheck};
-use crate::recording::topic;
 use crate::recording::Recording;
 use crate::recording::{checkpoint_topic, Recorder, RecordingInfo};
-use crate::sink::RowSink;
 use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
-
-/// Where a resumed run starts: the checkpoint's step and the participants' states there.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Start {
-    pub step: u64,
-    pub states: States,
-}
-
-/// How a run checkpoints and where it starts; the default is a plain run.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Plan {
-    /// Checkpoint every this many steps (0: never).
-    pub checkpoint_every: u64,
-    pub resume: Option<Start>,
-}
-
-impl Plan {
-    /// A run from the start, checkpointing every `n` steps if given.
-    pub fn every(n: Option<NonZeroU64>) -> Plan {
-        Plan {
-            checkpoint_every: n.map_or(0, NonZeroU64::get),
-            resume: None,
-        }
-    }
-
-    pub fn start_step(&self) -> u64 {
-        self.resume.as_ref().map_or(0, |s| s.step)
-    }
-
-    /// The Instantiate of each participant ([`Role::PARTICIPANTS`] order), encoded.
-    pub fn messages(&self, base: &Instantiation) -> [Vec<u8>; 3] {
-        std::array::from_fn(|i| {
-            let mut m = self.recorded(base);
-            m.loop_slot = base.loop_slot;
-            m.rendezvous = base.rendezvous.clone();
-            m.resume = self.resume.as_ref().map(|s| ResumePoint {
-                step: s.step,
-                state: s.states[i].clone(),
-            });
-            wire::encode(&m.to_message())
-        })
-    }
-
-    /// The Instantiate a recording keeps: the plan, without the states (they are recorded on
-    /// the checkpoint channels at the resume step).
-    pub fn recorded(&self, base: &Instantiation) -> Instantiation {
-        let mut m = base.clone();
-        m.checkpoint_every = self.checkpoint_every;
-        m.resume = None;
-        m.loop_slot = 0;
-        m.rendezvous = Vec::new();
-        m
-    }
-}
-
-/// Most state bytes sent over Zenoh's low-latency transport: it does not fragment, and drops
-/// a message larger than its 64 KiB batch (a finite-element plant's state is ~116 KB).
-const LOW_LATENCY_STATE_BYTES: usize = 32 * 1024;
-
-/// Whether a plan's checkpoints or resume states are too large for the low-latency transport,
-/// so that a local run must use the queued one (same bytes, fragmented).
-pub(crate) fn needs_fragmentation(plan: &Plan, scenario: &protocol::Scenario) -> bool {
-    use protocol::{CoSimulation, Snapshot};
-    let too_big = |state: &[f64]| state.len() * 8 > LOW_LATENCY_STATE_BYTES;
-    if let Some(start) = &plan.resume {
-        return start.states.iter().any(|s| too_big(s));
-    }
-    // The observer's and controller's states are a few values; the plant's depends on its model.
-    plan.checkpoint_every != 0
-        && plant::Plant::new(scenario)
-            .is_ok_and(|mut p| p.initialize().is_ok() && too_big(&p.get_state()))
-}
-
-fn checkpoint_message(step: u64, role: Role, state: &[f64]) -> Vec<u8> {
-    wire::encode(&pb::Checkpoint {
-        step,
-        role: role as i32,
-        state: wire::state_bytes(state),
-    })
-}
-
-/// Shared by the engine's two callbacks: where rows and checkpoints go, and the first error
-/// (after which nothing more is written, and the run returns it).
-struct Sink<'r, P: FnMut(u64)> {
-    rows: RowSink<'r, P>,
-    error: Option<OrchestratorError>,
-}
-
-/// Runs a prepared scenario in-process, as `plan` says: checkpoints recorded, or resumed from
-/// one (the default plan: neither). Its rows go to the CSV if asked and, with its step messages
-/// and checkpoints, to the recording; returns the run summary.
-pub fn run_in_process(
-    prepared: &Prepared,
-    plan: &Plan,
-    csv: Option<&Path>,
-    mut recorder: Option<&mut Recorder>,
-    progress: impl FnMut(u64),
-) -> Result<Summary, OrchestratorError> {
-    let scenario = &prepared.scenario;
-    let h = scenario.simulation.step;
-    let gains = prepared.gains;
-    let mut engine = Engine::new(scenario, &gains)?;
-    if let Some(start) = &plan.resume {
-        engine.resume_at(start.step, &start.states)?;
-    }
-    if let Some(r) = recorder.as_mut() {
-        // The same handshake record as a distributed run (its run id says where it ran).
-        let i = plan.recorded(&distributed::instantiation("in-process", scenario, &gains));
-        r.message(
-            topic::INSTANTIATE,
-            plan.start_step(),
-            &wire::encode(&i.to_message()),
-        )?;
-    }
-    let sink = RefCell::new(Sink {
-        rows: RowSink::new(scenario, &gains, csv, recorder, progress)?,
-        error: None,
-    });
-    engine.run_checkpointed(
-        plan.checkpoint_every,
-        |sample| {
-            let mut guard = sink.borrow_mut();
-            let s = &mut *guard;
-            if s.error.is_some() {
-                return;
-            }
-            let messages = match s.rows.recorder.as_mut() {
-                Some(r) => crate::recording::step_messages(sample, h)
-                    .iter()
-                    .try_for_each(|(topic, bytes)| r.message(topic, sample.step, bytes)),
-                None => Ok(()),
-            };
-            s.error = messages.and_then(|()| s.rows.row(sample)).err();
-        },
-        |k, states| {
-            let mut guard = sink.borrow_mut();
-            let s = &mut *guard;
-            let (Some(r), None) = (s.rows.recorder.as_mut(), &s.error) else {
-                return;
-            };
-            for (role, state) in Role::PARTICIPANTS.into_iter().zip(&states) {
-                let bytes = checkpoint_message(k, role, state);
-                if let Err(e) = r.message(checkpoint_topic(role), k, &bytes) {
-                    s.error = Some(e);
-                    return;
-                }
-            }
-        },
-    )?;
-    let sink = sink.into_inner();
-    match sink.error {
-        Some(e) => Err(e),
-        None => sink.rows.finish(),
-    }
-}
-
-/// Takes each participant's checkpoint of step `k` off the link and records it verbatim (the
-/// distributed run's side of [`run_in_process`]'s checkpoints). A message that does not decode
-/// or is of another step or role is counted and skipped, as step messages are.
-pub(crate) fn record_checkpoints(
-    link: &mut Link,
-    run: &str,
-    k: u64,
-    recorder: &mut Option<&mut Recorder>,
-) -> Result<(), RuntimeError> {
-    for role in Role::PARTICIPANTS {
-        let key = keys::checkpoint(run, role);
-        let what = format!("the {}'s checkpoint", role.name());
-        let bytes = loop {
-            let bytes = link.next(&key, &what)?;
-            let ok = link.accept_step(&bytes, k, |c: &pb::Checkpoint| c.step);
-            if ok.is_some_and(|c| c.role == role as i32) {
-                break bytes;
-            }
-        };
-        if let Some(r) = recorder.as_mut() {
-            r.message(checkpoint_topic(role), k, &bytes)
-                .map_err(|e| RuntimeError::Zenoh(e.to_string()))?;
-        }
-    }
-    Ok(())
-}
 
 /// Every complete checkpoint of a recording (all three participants), by step, decoded and
 /// checked (topic, role, step, finite values).
@@ -386,7 +200,7 @@ pub fn resume(
         recorder.hosts(&hosts)?;
         run.summary
     } else {
-        run_in_process(&prepared, &plan, csv, Some(&mut recorder), |_| {})?
+        crate::in_process::run(&prepared, &plan, csv, Some(&mut recorder), |_| {})?
     };
     let recording_path = recorder.finish()?;
     Ok(Resumed {

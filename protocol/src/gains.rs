@@ -23,8 +23,7 @@ pub struct ControllerGains {
     pub resonators: Resonators,
 }
 
-/// Most resonators a controller carries (a fixed capacity keeps the gains `Copy`).
-pub const MAX_RESONATORS: usize = 4;
+pub use crate::scenario::MAX_RESONATORS;
 
 /// One resonator: the oscillator r̈ = −ω²·r + (y_d − y) in the state [r, ṙ], and its gain.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

@@ -127,9 +127,9 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
             }
         }
     };
-    let plan = orchestrator::resume::Plan::every(checkpoint_every);
+    let plan = orchestrator::plan::Plan::every(checkpoint_every);
     let (summary, mode) = if in_process {
-        let summary = orchestrator::resume::run_in_process(
+        let summary = orchestrator::in_process::run(
             &prepared,
             &plan,
             csv.as_deref(),
@@ -192,7 +192,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
 fn run_distributed(
     prepared: &orchestrator::Prepared,
     participants: &distributed::Participants,
-    plan: &orchestrator::resume::Plan,
+    plan: &orchestrator::plan::Plan,
     csv: Option<&Path>,
     mut recorder: Option<&mut orchestrator::recording::Recorder>,
     progress: impl FnMut(u64),

@@ -10,9 +10,9 @@ use runtime::{Link, RejectCounts, RuntimeError, ZenohArgs};
 
 use super::instantiation;
 use crate::engine::{Gains, Sample};
+use crate::plan::Plan;
 use crate::recording::topic;
 use crate::recording::Recorder;
-use crate::resume::Plan;
 use crate::sink::RowSink;
 use crate::Prepared;
 
@@ -324,7 +324,7 @@ fn collect<P: FnMut(u64)>(
         let sample = step_sample(link, subscribed, k, h, &mut failed, &mut sink.recorder)
             .map_err(|e| noticed(e, last_complete))?;
         if wire::is_checkpoint(every, k, n) {
-            crate::resume::record_checkpoints(link, run, k, &mut sink.recorder)
+            crate::plan::record_checkpoints(link, run, k, &mut sink.recorder)
                 .map_err(|e| during_step(e, k))?;
         }
         sink.row(&sample)

@@ -19,8 +19,8 @@ use protocol::Scenario;
 use runtime::{Link, ZenohArgs};
 
 use crate::engine::Gains;
+use crate::plan::Plan;
 use crate::recording::Recorder;
-use crate::resume::Plan;
 use crate::sink::RowSink;
 use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
@@ -293,7 +293,7 @@ pub fn run_planned(
                 listen: vec![endpoint.clone()],
                 timeout: *timeout,
                 step_timeout: *step_timeout,
-                low_latency: *low_latency && !crate::resume::needs_fragmentation(plan, scenario),
+                low_latency: *low_latency && !crate::plan::needs_fragmentation(plan, scenario),
                 ..ZenohArgs::default()
             };
             (args, Some((bin_dir.clone(), endpoint, fault.clone(), *cpu)))

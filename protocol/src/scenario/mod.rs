@@ -229,6 +229,10 @@ pub struct CatenaryConfig {
     pub contact: ContactModel,
 }
 
+/// Most resonators a controller carries, so the most `controller.span_harmonics` (a fixed
+/// capacity keeps the gains `Copy`).
+pub const MAX_RESONATORS: usize = 4;
+
 /// Default design margin around a map's stiffness range.
 pub const DEFAULT_BOUNDS_MARGIN: f64 = 0.05;
 

@@ -227,14 +227,10 @@ impl Scenario {
         if self.controller.method != ControlMethod::CatenaryAware {
             return Err(check.invalid(FIELD, "only for controller.method = \"catenary-aware\""));
         }
-        if harmonics.len() > crate::gains::MAX_RESONATORS {
+        if harmonics.len() > MAX_RESONATORS {
             return Err(check.invalid(
                 FIELD,
-                &format!(
-                    "{} harmonics: at most {}",
-                    harmonics.len(),
-                    crate::gains::MAX_RESONATORS
-                ),
+                &format!("{} harmonics: at most {}", harmonics.len(), MAX_RESONATORS),
             ));
         }
         for (i, &n) in harmonics.iter().enumerate() {
