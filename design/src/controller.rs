@@ -288,15 +288,16 @@ fn solve_scaled(
             match margin(d, alpha, beta, &all) {
                 Ok((t, x_s, info)) if t > MARGIN_TOLERANCE => return Ok((x_s, info)),
                 Ok((t, _, _)) => lmi::LmiError::Infeasible {
-                    status: format!(
-                        "{status} after {iterations} iterations; {} by the margin problem, \
+                    status: *status,
+                    detail: Some(format!(
+                        " after {iterations} iterations; {} by the margin problem, \
                          whose best margin is {t:.3e}",
                         if t < -MARGIN_TOLERANCE {
                             "certified"
                         } else {
                             "on the boundary within the solver's accuracy"
                         }
-                    ),
+                    )),
                 },
                 Err(_) => source,
             }

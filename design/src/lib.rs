@@ -149,7 +149,7 @@ impl LmiMargin {
 /// What the solver said about the final solve.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SolveInfo {
-    pub status: String,
+    pub status: lmi::SolveStatus,
     pub iterations: u32,
     pub solver_ms: f64,
 }
@@ -157,7 +157,7 @@ pub struct SolveInfo {
 impl From<&lmi::Solution> for SolveInfo {
     fn from(s: &lmi::Solution) -> Self {
         SolveInfo {
-            status: s.status.clone(),
+            status: s.status,
             iterations: s.iterations,
             solver_ms: s.solve_seconds * 1e3,
         }

@@ -398,9 +398,7 @@ fn sdp(
     p.dense_kkt();
     let solution = match p.solve() {
         Ok(solution) => solution,
-        Err(lmi::LmiError::NumericalFailure { status, iterations })
-            if status.contains("MaxIterations") || status.contains("MaxTime") =>
-        {
+        Err(lmi::LmiError::NumericalFailure { status, iterations }) if status.at_work_bound() => {
             return Ok(Sdp::AtBound(format!(
                 "{status} after {iterations} iterations (bound: {} iterations, {} s)",
                 bound.max_iterations, bound.max_seconds

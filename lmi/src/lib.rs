@@ -20,6 +20,57 @@ use clarabel::solver::{
 };
 use nalgebra::DMatrix;
 
+/// How the solver stopped: Clarabel's status, without Clarabel's type in this crate's API.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum SolveStatus {
+    Solved,
+    /// A solution of reduced accuracy: the caller's a-posteriori checks decide.
+    AlmostSolved,
+    PrimalInfeasible,
+    AlmostPrimalInfeasible,
+    DualInfeasible,
+    AlmostDualInfeasible,
+    /// The iteration bound was reached without an answer.
+    MaxIterations,
+    /// The time bound was reached without an answer.
+    MaxTime,
+    NumericalError,
+    InsufficientProgress,
+    /// The solver did not run to an end (Unsolved, or stopped by a callback).
+    Unsolved,
+}
+
+impl SolveStatus {
+    /// Whether the solve stopped at its work bound (iterations or time) without deciding.
+    pub fn at_work_bound(self) -> bool {
+        matches!(self, SolveStatus::MaxIterations | SolveStatus::MaxTime)
+    }
+}
+
+impl From<SolverStatus> for SolveStatus {
+    fn from(s: SolverStatus) -> SolveStatus {
+        match s {
+            SolverStatus::Solved => SolveStatus::Solved,
+            SolverStatus::AlmostSolved => SolveStatus::AlmostSolved,
+            SolverStatus::PrimalInfeasible => SolveStatus::PrimalInfeasible,
+            SolverStatus::AlmostPrimalInfeasible => SolveStatus::AlmostPrimalInfeasible,
+            SolverStatus::DualInfeasible => SolveStatus::DualInfeasible,
+            SolverStatus::AlmostDualInfeasible => SolveStatus::AlmostDualInfeasible,
+            SolverStatus::MaxIterations => SolveStatus::MaxIterations,
+            SolverStatus::MaxTime => SolveStatus::MaxTime,
+            SolverStatus::NumericalError => SolveStatus::NumericalError,
+            SolverStatus::InsufficientProgress => SolveStatus::InsufficientProgress,
+            SolverStatus::Unsolved | SolverStatus::CallbackTerminated => SolveStatus::Unsolved,
+        }
+    }
+}
+
+impl std::fmt::Display for SolveStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{self:?}")
+    }
+}
+
 /// Errors of building or solving an LMI problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LmiError {
@@ -33,12 +84,19 @@ pub enum LmiError {
     NotSymmetric { constraint: String, asymmetry: f64 },
     #[error("problem data contains a non-finite number")]
     NonFinite,
-    #[error("the LMIs are infeasible (solver status {status})")]
-    Infeasible { status: String },
+    /// Infeasible; `detail` says how that was decided when not by the status alone.
+    #[error("the LMIs are infeasible (solver status {status}{})", detail.as_deref().unwrap_or(""))]
+    Infeasible {
+        status: SolveStatus,
+        detail: Option<String>,
+    },
     #[error("the objective is unbounded (solver status {status})")]
-    Unbounded { status: String },
+    Unbounded { status: SolveStatus },
     #[error("the solver failed numerically (status {status}, {iterations} iterations)")]
-    NumericalFailure { status: String, iterations: u32 },
+    NumericalFailure {
+        status: SolveStatus,
+        iterations: u32,
+    },
     #[error("the solver rejected the problem: {message}")]
     Setup { message: String },
     #[error("the solver panicked (usually near infeasibility): {message}")]
@@ -239,7 +297,7 @@ struct Constraint {
 #[derive(Debug, Clone)]
 pub struct Solution {
     pub x: Vec<f64>,
-    pub status: String,
+    pub status: SolveStatus,
     pub iterations: u32,
     pub solve_seconds: f64,
     pub objective: f64,
@@ -412,7 +470,7 @@ impl Problem {
             Ok(result) => result?,
             Err(message) => return Err(LmiError::SolverPanic { message }),
         };
-        let status = format!("{:?}", solution.status);
+        let status = SolveStatus::from(solution.status);
         match solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(Solution {
                 x: solution.x,
@@ -422,7 +480,10 @@ impl Problem {
                 objective: solution.obj_val,
             }),
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                Err(LmiError::Infeasible { status })
+                Err(LmiError::Infeasible {
+                    status,
+                    detail: None,
+                })
             }
             SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
                 Err(LmiError::Unbounded { status })

@@ -110,7 +110,7 @@ pub(crate) fn record_checkpoints(
         };
         if let Some(r) = recorder.as_mut() {
             r.message(checkpoint_topic(role), k, &bytes)
-                .map_err(|e| RuntimeError::Zenoh(e.to_string()))?;
+                .map_err(|e| RuntimeError::Output(e.to_string()))?;
         }
     }
     Ok(())

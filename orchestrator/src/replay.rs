@@ -349,7 +349,7 @@ fn drive_replacement(
     let answer: pb::Ready = wire::decode(&answer)?;
     if !answer.error.is_empty() {
         return Err(RuntimeError::Refused {
-            role: live.name(),
+            role: live,
             reason: answer.error,
         });
     }

@@ -133,9 +133,9 @@ pub fn run_cases(
             return cases
                 .iter()
                 .map(|_| {
-                    Err(OrchestratorError::Runtime(runtime::RuntimeError::Zenoh(
-                        message.clone(),
-                    )))
+                    Err(OrchestratorError::Runtime(runtime::RuntimeError::Session {
+                        message: message.clone(),
+                    }))
                 })
                 .collect();
         }

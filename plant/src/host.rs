@@ -106,12 +106,12 @@ fn runtime_error(e: PlantError, step: Option<u64>) -> RuntimeError {
     match (e, step) {
         (PlantError::Step(e), _) => RuntimeError::Step(e),
         (e, Some(step)) => RuntimeError::Failure {
-            role: "plant",
+            role: Role::Plant,
             step,
             message: e.to_string(),
         },
         (e, None) => RuntimeError::Refused {
-            role: "plant",
+            role: Role::Plant,
             reason: e.to_string(),
         },
     }

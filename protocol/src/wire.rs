@@ -214,6 +214,16 @@ impl Role {
     pub const PARTICIPANTS: [Role; 3] = [Role::Plant, Role::Observer, Role::Controller];
 }
 
+/// The role as messages name it: its key name, and "a participant" when it is not known.
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Role::Unspecified => f.write_str("a participant"),
+            role => f.write_str(role.name()),
+        }
+    }
+}
+
 /// Key expressions of a run: everything lives under `pac/<run>/`.
 pub mod keys {
     use super::Role;

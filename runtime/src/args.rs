@@ -150,18 +150,18 @@ impl ZenohArgs {
     /// not listen (a client is reached only through its router) and does not scout.
     fn client_config(&self) -> Result<Config, RuntimeError> {
         if self.connect.is_empty() {
-            return Err(RuntimeError::Zenoh(
-                "--mode client needs --connect ENDPOINT (the Zenoh router, e.g. one started by \
-                 `orchestrator router`)"
+            return Err(RuntimeError::Options {
+                message: "--mode client needs --connect ENDPOINT (the Zenoh router, e.g. one \
+                          started by `orchestrator router`)"
                     .into(),
-            ));
+            });
         }
         if !self.listen.is_empty() {
-            return Err(RuntimeError::Zenoh(
-                "--mode client does not listen: a client is reached through its router; \
-                 drop --listen"
+            return Err(RuntimeError::Options {
+                message: "--mode client does not listen: a client is reached through its \
+                          router; drop --listen"
                     .into(),
-            ));
+            });
         }
         let mut config = match &self.zenoh_config {
             Some(path) => from_file(path)?,
@@ -282,7 +282,11 @@ fn transport_defaults(low_latency: bool) -> Result<Config, RuntimeError> {
 
 fn set(c: &mut Config, key: &str, value: &str) -> Result<(), RuntimeError> {
     c.insert_json5(key, value)
-        .map_err(|e| RuntimeError::Zenoh(format!("config {key} = {value}: {e}")))
+        .map_err(|source| RuntimeError::ConfigValue {
+            key: key.to_string(),
+            value: value.to_string(),
+            source,
+        })
 }
 
 /// Where a session that was only told where to connect listens: on loopback when every

@@ -31,8 +31,8 @@ impl Link {
             self.send_ready(&error)?;
             self.await_refusal_read();
             return Err(RuntimeError::Version {
-                role: "orchestrator",
-                us: self.role.name(),
+                role: Role::Orchestrator,
+                us: self.role,
                 theirs: message.protocol_version,
                 ours: self.version,
             });
@@ -126,7 +126,7 @@ impl Link {
                 // All steps are done; an orchestrator that closed before its Terminate arrived
                 // ended the run all the same.
                 Err(RuntimeError::Lost {
-                    role: "orchestrator",
+                    role: Role::Orchestrator,
                 }) => return Ok(()),
                 Err(e) => return Err(e),
                 Ok(_) => {}
@@ -141,7 +141,7 @@ impl Link {
             tracing::warn!("could not send the refusal: {e}");
         }
         RuntimeError::Refused {
-            role: self.role.name(),
+            role: self.role,
             reason: reason.to_string(),
         }
     }

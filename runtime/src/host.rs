@@ -162,7 +162,7 @@ fn receive(
             }
             Role::Orchestrator | Role::Unspecified => {
                 return Err(RuntimeError::Refused {
-                    role: link.role().name(),
+                    role: link.role(),
                     reason: format!("the schedule names {}", w.what),
                 })
             }
@@ -181,14 +181,14 @@ pub fn step_to_end(
 ) -> Result<(), RuntimeError> {
     let role = link.role();
     let stage = schedule::stage(role).ok_or(RuntimeError::Refused {
-        role: role.name(),
+        role: role,
         reason: "the schedule has no stage for this role".into(),
     })?;
     let run = link.run_id().to_string();
     // Step messages arrive around the loop, in the predecessor's bundles; the `out` key this
     // role audits carries none in a run.
     let predecessor = schedule::predecessor(role).ok_or(RuntimeError::Refused {
-        role: role.name(),
+        role: role,
         reason: "the schedule has no predecessor for this role".into(),
     })?;
     link.subscribe_relay(predecessor)?;

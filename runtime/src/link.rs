@@ -379,7 +379,7 @@ impl Link {
                     self.live_order.retain(|k| *k != key);
                     if self.guarded.contains(&key) {
                         return Err(RuntimeError::Lost {
-                            role: keys::role_in(&key).map_or("a participant", Role::name),
+                            role: keys::role_in(&key).unwrap_or(Role::Unspecified),
                         });
                     }
                 }
@@ -409,7 +409,7 @@ impl Link {
                 ..
             } => {
                 return Err(RuntimeError::RoleTaken {
-                    role: self.role.name(),
+                    role: self.role,
                     run: self.run.clone(),
                     by,
                 });
@@ -441,7 +441,7 @@ impl Link {
                         return Ok(());
                     };
                     return Err(RuntimeError::Failure {
-                        role: f.role().name(),
+                        role: f.role(),
                         step: f.step,
                         message: f.message,
                     });
@@ -475,7 +475,7 @@ impl Link {
                 Ok(item) => self.absorb(item)?,
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
                 Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    return Err(RuntimeError::Zenoh("session closed".into()))
+                    return Err(RuntimeError::SessionClosed)
                 }
             }
         }
@@ -489,7 +489,9 @@ impl Link {
             out = link.pending.get_mut(key).and_then(VecDeque::pop_front);
             Ok(out.is_some())
         })?;
-        out.ok_or_else(|| RuntimeError::Zenoh(format!("no message on {key}")))
+        out.ok_or_else(|| RuntimeError::NoMessage {
+            key: key.to_string(),
+        })
     }
 
     /// The timeout of one wait: `--step-timeout` once stepping, else `--timeout`.

@@ -185,8 +185,7 @@ const REMEMBERED_RUNS: usize = 4096;
 /// behind: RSS +70 MB, +20 fds per 100 runs), and a participant that crashes or is killed
 /// mid-run takes only its own run down. Runs until the process is stopped.
 pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
-    let program = std::env::current_exe()
-        .map_err(|e| RuntimeError::Zenoh(format!("cannot find this executable: {e}")))?;
+    let program = std::env::current_exe().map_err(RuntimeError::Executable)?;
     let service_args = ZenohArgs {
         low_latency: false,
         kill_self_at_step: None,
@@ -203,10 +202,7 @@ pub fn serve(args: &ZenohArgs, role: Role) -> Result<(), RuntimeError> {
     let mut hosted: HashSet<String> = HashSet::new();
     let mut order: VecDeque<String> = VecDeque::new();
     loop {
-        let item = link
-            .rx
-            .recv()
-            .map_err(|_| RuntimeError::Zenoh("session closed".into()))?;
+        let item = link.rx.recv().map_err(|_| RuntimeError::SessionClosed)?;
         let Incoming::Data { key, payload, .. } = item else {
             continue;
         };

@@ -243,15 +243,15 @@ fn answers(
         let ready: pb::Ready = wire::decode(&bytes)?;
         if ready.protocol_version != PROTOCOL_VERSION {
             return Err(RuntimeError::Version {
-                role: role.name(),
-                us: "orchestrator",
+                role: role,
+                us: Role::Orchestrator,
                 theirs: ready.protocol_version,
                 ours: PROTOCOL_VERSION,
             });
         }
         if !ready.error.is_empty() {
             return Err(RuntimeError::Refused {
-                role: role.name(),
+                role: role,
                 reason: ready.error,
             });
         }
@@ -469,9 +469,9 @@ fn fetch<M: prost::Message + Default>(
             Some(bytes) => bytes,
             None => {
                 return Err(during_step(
-                    failed
-                        .take()
-                        .unwrap_or(RuntimeError::Zenoh(format!("no message on {key}"))),
+                    failed.take().unwrap_or(RuntimeError::NoMessage {
+                        key: key.to_string(),
+                    }),
                     k,
                 ))
             }

@@ -197,14 +197,14 @@ impl Children {
     /// After a failed run: gives the participant that failed up to `grace` to exit on its own,
     /// then kills every child. A participant that fails closes its session first and prints
     /// its error after, so without the wait its last words would die with it.
-    pub(crate) fn abort(mut self, failed: Option<&str>, grace: Duration) {
+    pub(crate) fn abort(mut self, failed: Option<Role>, grace: Duration) {
         self.finished.store(true, Ordering::SeqCst);
         if let Some(failed) = failed {
             let deadline = std::time::Instant::now() + grace;
             loop {
                 let left = deadline.saturating_duration_since(std::time::Instant::now());
                 match self.exits.recv_timeout(left) {
-                    Ok((role, _)) if role.name() == failed => break,
+                    Ok((role, _)) if role == failed => break,
                     Ok(_) => {}
                     Err(_) => break,
                 }
@@ -374,10 +374,10 @@ pub fn run_planned(
 const LAST_WORDS: Duration = Duration::from_millis(500);
 
 /// The participant a run's error names as the one that failed or refused.
-fn failed_role(e: &runtime::RuntimeError) -> Option<&'static str> {
+fn failed_role(e: &runtime::RuntimeError) -> Option<Role> {
     match e {
         runtime::RuntimeError::Failure { role, .. }
-        | runtime::RuntimeError::Refused { role, .. } => Some(role),
+        | runtime::RuntimeError::Refused { role, .. } => Some(*role),
         _ => None,
     }
 }

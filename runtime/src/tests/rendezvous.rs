@@ -27,7 +27,7 @@ fn a_sweep_takes_a_rendezvous_only_when_every_service_declares_it() -> Result<()
             .liveliness()
             .declare_token(key)
             .wait()
-            .map_err(|e| RuntimeError::Zenoh(e.to_string()))
+            .map_err(RuntimeError::Zenoh)
     };
     let mut tokens = Vec::new();
     // No service yet: the wait ends without one.
