@@ -76,18 +76,10 @@ pub fn span_harmonic_omegas(scenario: &protocol::Scenario) -> Result<Vec<f64>, D
     let v = scenario
         .constant_speed_mps()
         .ok_or_else(|| invalid("needs a constant speed"))?;
-    let span = match scenario.catenary.model {
-        protocol::scenario::CatenaryModel::FiniteElement => {
-            plant_model::fe::params(scenario)
-                .map_err(|message| DesignError::Scenario { message })?
-                .geometry
-                .span_length
-        }
-        _ => scenario
-            .catenary
-            .span
-            .ok_or_else(|| invalid("needs catenary.span"))?,
-    };
+    let span = plant_model::fidelity::of(scenario)
+        .map_err(|message| DesignError::Scenario { message })?
+        .span()
+        .ok_or_else(|| invalid("needs catenary.span"))?;
     Ok(harmonics
         .iter()
         .map(|&n| 2.0 * std::f64::consts::PI * n as f64 * v / span)

@@ -31,11 +31,11 @@ impl WireModel {
     /// independent); the lumped catenaries are springs. The value comes from the line's own
     /// parameters in closed form, not from a fit to the runs.
     pub fn of(scenario: &protocol::Scenario) -> Result<WireModel, DesignError> {
-        if scenario.catenary.model != protocol::scenario::CatenaryModel::FiniteElement {
-            return Ok(WireModel::spring());
-        }
-        let p = plant_model::fe::params(scenario)
+        let fidelity = plant_model::fidelity::of(scenario)
             .map_err(|message| DesignError::Scenario { message })?;
+        let Some(p) = fidelity.line() else {
+            return Ok(WireModel::spring());
+        };
         let (t, rho) = (p.contact_wire.tension, p.contact_wire.mass_per_length);
         Ok(WireModel::wave_impedance(t, rho))
     }

@@ -11,6 +11,7 @@ pub mod contact;
 pub mod discrete;
 pub mod error;
 pub mod fe;
+pub mod fidelity;
 pub mod fmi;
 pub mod integrator;
 pub mod model;

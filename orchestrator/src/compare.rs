@@ -8,7 +8,6 @@
 
 use std::path::Path;
 
-use protocol::scenario::{CatenaryModel, ContactModel};
 use serde::Serialize;
 
 use crate::engine::Engine;
@@ -224,16 +223,13 @@ pub fn compare(
 /// One scenario, controlled and passive.
 fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError> {
     let s = &prepared.scenario;
-    let model = match s.catenary.model {
-        CatenaryModel::TwoStiffness => "two-stiffness",
-        CatenaryModel::SpatialMap => "spatial map",
-        CatenaryModel::FiniteElement => "finite element",
-    };
-    let contact = match (s.catenary.model, s.catenary.contact) {
-        // Its penalty contact is always unilateral, whatever the (refused) key says.
-        (CatenaryModel::FiniteElement, _) => "unilateral",
-        (_, ContactModel::Bilateral) => "bilateral",
-        (_, ContactModel::Unilateral) => "unilateral",
+    let fidelity = plant::fidelity::of(s).map_err(|message| OrchestratorError::Usage {
+        message: format!("{}: {message}", path.display()),
+    })?;
+    let model = fidelity.label();
+    let contact = match fidelity.contact() {
+        plant::Contact::Bilateral => "bilateral",
+        plant::Contact::Unilateral => "unilateral",
     };
     let speed = match (s.train.speed_kmh, &s.train.speed_points) {
         (Some(v), _) => format!("{v} km/h"),
@@ -297,16 +293,21 @@ fn actuator_reach(
     controlled: &[f64],
     passive: &[f64],
 ) -> Result<ActuatorReach, OrchestratorError> {
-    let gains = match s.catenary.model {
-        CatenaryModel::FiniteElement => {
-            Some(
-                design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {
-                    scenario: path.to_path_buf(),
-                    source: Box::new(source),
-                })?,
-            )
-        }
-        _ => None,
+    let has_line = plant::fidelity::of(s)
+        .map_err(|message| OrchestratorError::Usage {
+            message: format!("{}: {message}", path.display()),
+        })?
+        .line()
+        .is_some();
+    let gains = if has_line {
+        Some(
+            design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {
+                scenario: path.to_path_buf(),
+                source: Box::new(source),
+            })?,
+        )
+    } else {
+        None
     };
     let reach = spectrum_bands(1.0 / s.simulation.step)
         .iter()

@@ -26,7 +26,7 @@
 
 use std::path::Path;
 
-use protocol::scenario::{CatenaryModel, ObserverForm, ProfileAxis};
+use protocol::scenario::{ObserverForm, ProfileAxis};
 use protocol::Scenario;
 use serde::Serialize;
 
@@ -135,13 +135,14 @@ pub fn check(
     scenario: &Scenario,
     gains: &Gains,
 ) -> Result<Option<RestCheck>, OrchestratorError> {
-    if scenario.catenary.model != CatenaryModel::FiniteElement {
+    let fidelity =
+        plant::fidelity::of(scenario).map_err(|message| OrchestratorError::Certificate {
+            subject: path.display().to_string(),
+            message,
+        })?;
+    let Some(params) = fidelity.line() else {
         return Ok(None);
-    }
-    let params = plant::fe::params(scenario).map_err(|message| OrchestratorError::Certificate {
-        subject: path.display().to_string(),
-        message,
-    })?;
+    };
     let g = &params.geometry;
     let support = (g.evaluated_spans[0] as f64 - 1.0) * g.span_length;
     let places = [

@@ -4,15 +4,10 @@
 //! Foxglove's `SceneUpdate`; Foxglove keeps drawing the wire from `/scene` (with its uplift)
 //! and is not given this topic in its layout, so it draws the wire once.
 //!
-//! Where the structure comes from: the FE line's own supports and droppers; a structural
-//! stiffness map's spans and droppers; the two-stiffness model's span (supports only, it has
-//! no droppers); a dense (CSV) map's period, supports only.
+//! Where the structure comes from: the fidelity's own layout (`plant::fidelity::Fidelity::layout`).
 //!
 //! Static: the wire is drawn at rest. Its uplift under the head is in the `/scene` wire and in
 //! the plots.
-
-use plant::spatial::SpatialMap;
-use protocol::scenario::CatenaryModel;
 
 use crate::scene::{FRAME_HEIGHT, HEAD_OFFSET};
 
@@ -20,8 +15,6 @@ pub const CATENARY_URDF_TOPIC: &str = "/catenary/robot_description";
 
 /// Height of the messenger wire above the contact wire, m (EN 50318's reference system height).
 const SYSTEM_HEIGHT: f64 = 1.2;
-/// Most droppers drawn (a long route with a dropper every 6 m would draw thousands).
-const MAX_DROPPERS: usize = 2000;
 
 /// Supports and droppers of the line over the route [from, to].
 #[derive(Debug, Clone, PartialEq)]
@@ -32,67 +25,12 @@ pub struct LineStructure {
     pub droppers: Vec<f64>,
 }
 
-/// Positions `start + n·period + offset` (n ≥ 0, offset each of `offsets`) within [from, to].
-fn periodic(start: f64, period: f64, offsets: &[f64], from: f64, to: f64) -> Vec<f64> {
-    let mut out = Vec::new();
-    if !(period > 0.0) {
-        return out;
-    }
-    let first = ((from - start) / period).floor().max(0.0) as u64;
-    let last = ((to - start) / period).ceil().max(0.0) as u64;
-    for n in first..=last {
-        for o in offsets {
-            let x = start + n as f64 * period + o;
-            if (from..=to).contains(&x) && out.len() < MAX_DROPPERS {
-                out.push(x);
-            }
-        }
-    }
-    out
-}
-
 impl LineStructure {
     /// The structure of the scenario's line over the positions the run visits.
     pub fn of(scenario: &protocol::Scenario) -> Result<LineStructure, String> {
         let (from, to) = plant::build::route(scenario)?;
-        // A little of the line beyond each end, so the first and last spans show whole.
-        let c = &scenario.catenary;
-        let (supports, droppers) = match c.model {
-            CatenaryModel::TwoStiffness => {
-                let span = c.span.unwrap_or(0.0);
-                let (a, b) = (from - span, to + span);
-                (periodic(0.0, span, &[0.0], a, b), Vec::new())
-            }
-            CatenaryModel::FiniteElement => {
-                let p = plant::fe::params(scenario)?;
-                let span = p.geometry.span_length;
-                let length = span * p.geometry.spans as f64;
-                // `periodic` keeps only positions on the line [0, length].
-                (
-                    periodic(0.0, span, &[0.0], 0.0, length),
-                    periodic(0.0, span, &p.geometry.dropper_positions, 0.0, length),
-                )
-            }
-            CatenaryModel::SpatialMap => match plant::build::spatial_map(scenario)? {
-                SpatialMap::Structural(m) => {
-                    let period = m.period();
-                    let mut droppers_in_period = Vec::new();
-                    for (spec, start) in m.specs().iter().zip(m.supports()) {
-                        droppers_in_period.extend(spec.droppers.iter().map(|d| start + d));
-                    }
-                    let supports_in_period = &m.supports()[..m.supports().len() - 1];
-                    let (a, b) = (from - 70.0, to + 70.0);
-                    (
-                        periodic(0.0, period, supports_in_period, a, b),
-                        periodic(0.0, period, &droppers_in_period, a, b),
-                    )
-                }
-                SpatialMap::Dense(m) => {
-                    let (a, b) = (from - 70.0, to + 70.0);
-                    (periodic(m.start(), m.period(), &[0.0], a, b), Vec::new())
-                }
-            },
-        };
+        let layout = plant::fidelity::of(scenario)?.layout(from, to);
+        let (supports, droppers) = (layout.supports, layout.droppers);
         let from = supports.first().copied().unwrap_or(from).min(from);
         let to = supports.last().copied().unwrap_or(to).max(to);
         Ok(LineStructure {
@@ -144,23 +82,5 @@ impl LineStructure {
 </robot>
 "#
         )
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::periodic;
-
-    #[test]
-    fn periodic_positions_cover_the_range_and_no_more() {
-        assert_eq!(
-            periodic(0.0, 60.0, &[0.0], 50.0, 190.0),
-            vec![60.0, 120.0, 180.0]
-        );
-        assert_eq!(
-            periodic(0.0, 60.0, &[5.0, 55.0], 0.0, 120.0),
-            vec![5.0, 55.0, 65.0, 115.0]
-        );
-        assert!(periodic(0.0, 0.0, &[0.0], 0.0, 10.0).is_empty());
     }
 }

@@ -8,7 +8,6 @@
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
-use protocol::scenario::CatenaryModel;
 use protocol::Scenario;
 use runtime::ZenohArgs;
 use serde::Serialize;
@@ -63,7 +62,12 @@ pub fn grid_scenario(
     speed: f64,
     gamma: f64,
 ) -> Result<Scenario, OrchestratorError> {
-    let fe = base.catenary.model == CatenaryModel::FiniteElement;
+    let fe = plant::fidelity::of(base)
+        .map_err(|m| OrchestratorError::Usage {
+            message: format!("{}: {m}", path.display()),
+        })?
+        .line()
+        .is_some();
     let mut s = if fe && base.constant_speed_mps().is_some() {
         // Over the same stretch of line: the FE line's start and evaluated spans.
         crate::compare::at_speed(base, path, speed)?

@@ -4,8 +4,8 @@
 //! ([`spatial::plot`]).
 
 pub use plant_model::{
-    build, catenary, contact, error, fe, integrator, model, motion, participant, sensors, tools,
-    Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
+    build, catenary, contact, error, fe, fidelity, integrator, model, motion, participant, sensors,
+    tools, Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
 };
 
 pub mod host;

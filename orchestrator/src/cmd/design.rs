@@ -33,8 +33,14 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     })?;
     let report = design::DesignReport::new(&scenario.display().to_string(), &loaded, &solved);
     print!("{}", report.to_text());
+    let has_line = plant::fidelity::of(&loaded)
+        .map_err(|message| OrchestratorError::Usage {
+            message: format!("{}: {message}", scenario.display()),
+        })?
+        .line()
+        .is_some();
     if let Some(robust) = &solved.controller.robust {
-        if loaded.catenary.model == protocol::scenario::CatenaryModel::FiniteElement {
+        if has_line {
             let levels =
                 design::receptance::against_fe(&loaded, &robust.wire).map_err(|source| {
                     OrchestratorError::Design {
@@ -45,7 +51,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
             print!("{}", design::receptance::to_text(&robust.wire, &levels));
         }
     }
-    if loaded.catenary.model == protocol::scenario::CatenaryModel::FiniteElement {
+    if has_line {
         let gains = design::reach::on_fe(&loaded).map_err(|source| OrchestratorError::Design {
             scenario: scenario.clone(),
             source: Box::new(source),
