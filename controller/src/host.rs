@@ -4,8 +4,8 @@
 
 use protocol::schedule;
 use protocol::wire::{self, pb, Role};
-use protocol::{CoSimulation, Snapshot};
-use runtime::host::{Fault, HostedUnit, Received};
+use protocol::CoSimulation;
+use runtime::host::{Fault, NativeUnit, Received};
 use runtime::{RuntimeError, ZenohArgs};
 
 use crate::Controller;
@@ -17,7 +17,17 @@ struct Hosted {
     sensors: usize,
 }
 
-impl HostedUnit for Hosted {
+impl NativeUnit for Hosted {
+    type Unit = Controller;
+
+    fn unit(&self) -> &Controller {
+        &self.controller
+    }
+
+    fn unit_mut(&mut self) -> &mut Controller {
+        &mut self.controller
+    }
+
     fn output(&mut self, k: u64, t: f64, received: &Received) -> Result<Vec<u8>, Fault> {
         let e = received.observer()?;
         let estimate: [f64; 4] =
@@ -41,18 +51,6 @@ impl HostedUnit for Hosted {
             actuation: o.actuation,
             integral: o.integral,
         }))
-    }
-
-    fn step(&mut self, k: u64, _t: f64, _received: &Received) -> Result<(), Fault> {
-        runtime::host::step_unit(&mut self.controller, k)
-    }
-
-    fn checkpoint(&self) -> Option<Vec<f64>> {
-        Some(self.controller.get_state())
-    }
-
-    fn terminate(&mut self) -> Result<(), RuntimeError> {
-        Ok(self.controller.terminate()?)
     }
 }
 

@@ -7,8 +7,8 @@
 use plant_model::Polytope;
 use protocol::schedule;
 use protocol::wire::{self, pb, Role};
-use protocol::{CoSimulation, Snapshot};
-use runtime::host::{Fault, HostedUnit, Received};
+use protocol::CoSimulation;
+use runtime::host::{Fault, NativeUnit, Received};
 use runtime::{RuntimeError, ZenohArgs};
 
 use crate::Observer;
@@ -20,7 +20,17 @@ struct Hosted {
     sensors: usize,
 }
 
-impl HostedUnit for Hosted {
+impl NativeUnit for Hosted {
+    type Unit = Observer;
+
+    fn unit(&self) -> &Observer {
+        &self.observer
+    }
+
+    fn unit_mut(&mut self) -> &mut Observer {
+        &mut self.observer
+    }
+
     fn output(&mut self, k: u64, t: f64, received: &Received) -> Result<Vec<u8>, Fault> {
         let previous_actuation = match (&received.controller, k) {
             (Some(c), _) => c.actuation,
@@ -39,18 +49,6 @@ impl HostedUnit for Hosted {
             t,
             estimate: self.observer.outputs().to_vec(),
         }))
-    }
-
-    fn step(&mut self, k: u64, _t: f64, _received: &Received) -> Result<(), Fault> {
-        runtime::host::step_unit(&mut self.observer, k)
-    }
-
-    fn checkpoint(&self) -> Option<Vec<f64>> {
-        Some(self.observer.get_state())
-    }
-
-    fn terminate(&mut self) -> Result<(), RuntimeError> {
-        Ok(self.observer.terminate()?)
     }
 }
 

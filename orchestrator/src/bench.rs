@@ -173,7 +173,7 @@ pub fn distributed(
     let participants = crate::distributed::Participants::Local {
         bin_dir: crate::distributed::default_bin_dir(),
         timeout,
-        step_timeout: 10.0,
+        step_timeout: runtime::ZenohArgs::default().step_timeout,
         low_latency,
         fault: None,
         cpu,

@@ -223,9 +223,7 @@ pub fn compare(
 /// One scenario, controlled and passive.
 fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError> {
     let s = &prepared.scenario;
-    let fidelity = plant::fidelity::of(s).map_err(|message| OrchestratorError::Usage {
-        message: format!("{}: {message}", path.display()),
-    })?;
+    let fidelity = crate::fidelity(path, s)?;
     let model = fidelity.label();
     let contact = match fidelity.contact() {
         plant::Contact::Bilateral => "bilateral",
@@ -293,12 +291,7 @@ fn actuator_reach(
     controlled: &[f64],
     passive: &[f64],
 ) -> Result<ActuatorReach, OrchestratorError> {
-    let has_line = plant::fidelity::of(s)
-        .map_err(|message| OrchestratorError::Usage {
-            message: format!("{}: {message}", path.display()),
-        })?
-        .line()
-        .is_some();
+    let has_line = crate::fidelity(path, s)?.line().is_some();
     let gains = if has_line {
         Some(
             design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {

@@ -137,6 +137,16 @@ pub enum OrchestratorError {
     Usage { message: String },
 }
 
+/// The plant fidelity of a loaded scenario (`plant::fidelity`), its error naming the file.
+pub fn fidelity(
+    path: &std::path::Path,
+    scenario: &protocol::Scenario,
+) -> Result<Box<dyn plant::fidelity::Fidelity>, OrchestratorError> {
+    plant::fidelity::of(scenario).map_err(|message| OrchestratorError::Usage {
+        message: format!("{}: {message}", path.display()),
+    })
+}
+
 impl OrchestratorError {
     /// 2 for bad input (scenario, infeasible design, unreadable or unwritable files), 1 for a run
     /// that failed while stepping.

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use plant::figure::{finish, legend_line};
 use plotters::prelude::*;
 
 use crate::csv::RunTable;
@@ -145,12 +146,12 @@ fn draw(
         } else {
             fig.y_label
         })
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        .legend(legend_line(BLUE.stroke_width(2)));
     if let Some(e) = estimate {
         chart
             .draw_series(LineSeries::new(line(e), RED.stroke_width(1)))?
             .label("observer estimate")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+            .legend(legend_line(RED));
     }
     if let Some(r) = reference {
         chart
@@ -159,31 +160,9 @@ fn draw(
                 BLACK.stroke_width(1),
             ))?
             .label(format!("target {r} N"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            .legend(legend_line(BLACK));
     }
     finish(&mut chart, &root)
-}
-
-/// The charts of this module: seconds or metres against newtons or metres, as PNG.
-type Chart<'a> = ChartContext<
-    'a,
-    BitMapBackend<'a>,
-    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
->;
-
-/// The legend in the lower right, then the file written.
-fn finish(
-    chart: &mut Chart<'_>,
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-) -> Result<(), Box<dyn std::error::Error>> {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()?;
-    root.present()?;
-    Ok(())
 }
 
 /// `orchestrator compare --plot`: the contact force of the controlled and the passive
@@ -253,17 +232,17 @@ fn draw_comparison(
     chart
         .draw_series(LineSeries::new(line(&tr.passive), grey.stroke_width(2)))?
         .label("passive (u held at the static uplift)")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(2)));
+        .legend(legend_line(grey.stroke_width(2)));
     chart
         .draw_series(LineSeries::new(line(&tr.controlled), BLUE.stroke_width(2)))?
         .label("controlled")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        .legend(legend_line(BLUE.stroke_width(2)));
     chart
         .draw_series(LineSeries::new(
             vec![(s0, tr.target_force), (s1, tr.target_force)],
             BLACK.stroke_width(1),
         ))?
         .label(format!("target {} N", tr.target_force))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        .legend(legend_line(BLACK));
     finish(&mut chart, &root)
 }

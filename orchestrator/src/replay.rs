@@ -114,14 +114,7 @@ pub fn rerun(
         },
     )?;
     let outcome = if distributed {
-        let local = Participants::Local {
-            bin_dir: distributed::default_bin_dir(),
-            timeout: 30.0,
-            step_timeout: 10.0,
-            low_latency: false,
-            fault: None,
-            cpu: runtime::affinity::auto(),
-        };
+        let local = Participants::local(runtime::affinity::auto());
         distributed::run(
             &prepared,
             participants.unwrap_or(&local),

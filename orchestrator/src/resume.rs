@@ -182,14 +182,7 @@ pub fn resume(
     recorder.resumed_from(&recording.path, options.from_step)?;
     let csv = options.csv.as_deref();
     let summary = if distributed {
-        let local = Participants::Local {
-            bin_dir: distributed::default_bin_dir(),
-            timeout: 30.0,
-            step_timeout: 10.0,
-            low_latency: false,
-            fault: None,
-            cpu: runtime::affinity::auto(),
-        };
+        let local = Participants::local(runtime::affinity::auto());
         let run =
             distributed::run_planned(&prepared, &local, &plan, csv, Some(&mut recorder), |_| {})?;
         let hosts: Vec<(String, String)> = run

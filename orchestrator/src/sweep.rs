@@ -62,12 +62,7 @@ pub fn grid_scenario(
     speed: f64,
     gamma: f64,
 ) -> Result<Scenario, OrchestratorError> {
-    let fe = plant::fidelity::of(base)
-        .map_err(|m| OrchestratorError::Usage {
-            message: format!("{}: {m}", path.display()),
-        })?
-        .line()
-        .is_some();
+    let fe = crate::fidelity(path, base)?.line().is_some();
     let mut s = if fe && base.constant_speed_mps().is_some() {
         // Over the same stretch of line: the FE line's start and evaluated spans.
         crate::compare::at_speed(base, path, speed)?

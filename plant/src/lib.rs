@@ -8,6 +8,7 @@ pub use plant_model::{
     tools, Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
 };
 
+pub mod figure;
 pub mod host;
 
 /// The FMI unit of `plant-model`, with the archive writer and the external-FMU host.

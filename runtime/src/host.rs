@@ -87,6 +87,34 @@ pub trait HostedUnit {
     fn terminate(&mut self) -> Result<(), RuntimeError>;
 }
 
+/// A unit of this project's own (a [`CoSimulation`] + [`Snapshot`]) hosted as it is: its step,
+/// checkpoint and end are the unit's, so only its output message is the role's own code.
+pub trait NativeUnit {
+    type Unit: CoSimulation + Snapshot;
+    fn unit(&self) -> &Self::Unit;
+    fn unit_mut(&mut self) -> &mut Self::Unit;
+    /// Its output message of point k (encoded), from the stage's before-output needs of k.
+    fn output(&mut self, k: u64, t: f64, received: &Received) -> Result<Vec<u8>, Fault>;
+}
+
+impl<T: NativeUnit> HostedUnit for T {
+    fn output(&mut self, k: u64, t: f64, received: &Received) -> Result<Vec<u8>, Fault> {
+        NativeUnit::output(self, k, t, received)
+    }
+
+    fn step(&mut self, k: u64, _t: f64, _received: &Received) -> Result<(), Fault> {
+        step_unit(self.unit_mut(), k)
+    }
+
+    fn checkpoint(&self) -> Option<Vec<f64>> {
+        Some(self.unit().get_state())
+    }
+
+    fn terminate(&mut self) -> Result<(), RuntimeError> {
+        Ok(self.unit_mut().terminate()?)
+    }
+}
+
 /// Joins a run as `role` and makes its unit from the instantiation: initialised and, on a
 /// resumed run, at the checkpoint's state (a state the unit refuses is answered as a refusal,
 /// so the orchestrator names it).

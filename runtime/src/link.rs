@@ -315,6 +315,16 @@ impl Link {
             Some(keys) => zenoh::bytes::ZBytes::from(self.tagged_envelope(keys, key, "", &payload)),
             None => self.attachment.clone(),
         };
+        Self::send(session, key, payload, attachment)
+    }
+
+    /// One reliable, blocking, express put with its envelope.
+    fn send(
+        session: &Session,
+        key: &str,
+        payload: Vec<u8>,
+        attachment: impl Into<zenoh::bytes::ZBytes>,
+    ) -> Result<(), RuntimeError> {
         session
             .put(key.to_string(), payload)
             .attachment(attachment)
@@ -339,13 +349,7 @@ impl Link {
             Some(keys) => self.tagged_envelope(keys, key, to, &payload),
             None => wire::envelope(&self.run, to),
         };
-        self.session
-            .put(key.to_string(), payload)
-            .attachment(attachment)
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(zerr)
+        Self::send(&self.session, key, payload, attachment)
     }
 
     /// The envelope of a secured run's message: this run and version, `to`, and a tag for

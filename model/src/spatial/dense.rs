@@ -241,20 +241,14 @@ impl DenseMap {
     /// (min, max) of k for s in [a, b] (either order), exact: the interpolant is monotone between
     /// samples, so the extremes are at the samples inside the route or at its ends.
     pub fn bounds_over(&self, a: f64, b: f64) -> (f64, f64) {
-        let (a, b) = if a <= b { (a, b) } else { (b, a) };
-        let period = self.period();
-        if !(b - a < period) {
-            return self.bounds;
-        }
-        let (first, last) = (self.s[0], self.s[self.s.len() - 1]);
-        let start = self.wrap(a);
-        let end = start + (b - a);
-        if end <= last {
-            self.bounds_within(start, end)
-        } else {
-            let (lo1, hi1) = self.bounds_within(start, last);
-            let (lo2, hi2) = self.bounds_within(first, end - period);
-            (lo1.min(lo2), hi1.max(hi2))
+        match super::route_pieces(a, b, self.s[0], self.period(), |x| self.wrap(x)) {
+            None => self.bounds,
+            Some(pieces) => pieces
+                .iter()
+                .map(|&(x, y)| self.bounds_within(x, y))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (l, h)| {
+                    (lo.min(l), hi.max(h))
+                }),
         }
     }
 

@@ -121,3 +121,27 @@ impl MapFormat {
 #[cfg(test)]
 #[path = "../tests/spatial/mod.rs"]
 mod tests;
+
+/// The pieces of one period [first, first + period] that a route [a, b] (either order) covers
+/// once `start` has wrapped a into it: one piece, or two when the route runs over the period's
+/// end. None when the route is a whole period or more (every k of the map is on it).
+pub(crate) fn route_pieces(
+    a: f64,
+    b: f64,
+    first: f64,
+    period: f64,
+    start: impl Fn(f64) -> f64,
+) -> Option<Vec<(f64, f64)>> {
+    let (a, b) = if a <= b { (a, b) } else { (b, a) };
+    if !(b - a < period) {
+        return None;
+    }
+    let from = start(a);
+    let to = from + (b - a);
+    let last = first + period;
+    Some(if to <= last {
+        vec![(from, to)]
+    } else {
+        vec![(from, last), (first, to - period)]
+    })
+}

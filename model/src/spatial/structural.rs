@@ -258,17 +258,12 @@ impl StructuralMap {
 
     /// (min, max) of k for s in [a, b] (either order).
     pub fn bounds_over(&self, a: f64, b: f64) -> (f64, f64) {
-        let (a, b) = if a <= b { (a, b) } else { (b, a) };
         let period = self.period();
-        if !(b - a < period) {
-            return self.bounds;
-        }
-        let start = a.rem_euclid(period).clamp(0.0, period);
-        let end = start + (b - a);
-        if end <= period {
-            self.bounds_of_pieces(&[(start, end)])
-        } else {
-            self.bounds_of_pieces(&[(start, period), (0.0, end - period)])
+        match super::route_pieces(a, b, 0.0, period, |x| {
+            x.rem_euclid(period).clamp(0.0, period)
+        }) {
+            None => self.bounds,
+            Some(pieces) => self.bounds_of_pieces(&pieces),
         }
     }
 

@@ -33,12 +33,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     })?;
     let report = design::DesignReport::new(&scenario.display().to_string(), &loaded, &solved);
     print!("{}", report.to_text());
-    let has_line = plant::fidelity::of(&loaded)
-        .map_err(|message| OrchestratorError::Usage {
-            message: format!("{}: {message}", scenario.display()),
-        })?
-        .line()
-        .is_some();
+    let has_line = orchestrator::fidelity(&scenario, &loaded)?.line().is_some();
     if let Some(robust) = &solved.controller.robust {
         if has_line {
             let levels =

@@ -54,6 +54,22 @@ pub enum Participants {
     Services(ZenohArgs, Option<SweepSessions>),
 }
 
+impl Participants {
+    /// Local child processes with the participants' own defaults (`ZenohArgs::default()`'s
+    /// timeouts, the queued transport, no fault), on `cpu`.
+    pub fn local(cpu: Option<usize>) -> Participants {
+        let defaults = ZenohArgs::default();
+        Participants::Local {
+            bin_dir: default_bin_dir(),
+            timeout: defaults.timeout,
+            step_timeout: defaults.step_timeout,
+            low_latency: defaults.low_latency,
+            fault: None,
+            cpu,
+        }
+    }
+}
+
 /// The sessions a sweep's run goes over: the sweep's, which reaches the services, and its
 /// job's rendezvous if it has one (a session that listens at the Instantiate's `rendezvous`
 /// and that only the job's runs join: `sweep::job_rendezvous`).

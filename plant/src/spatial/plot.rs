@@ -4,6 +4,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use crate::figure::{finish, legend_line};
+
 use super::error::MapError;
 use super::SpatialMap;
 use crate::catenary::Catenary;
@@ -69,20 +71,13 @@ fn draw(map: &SpatialMap, name: &str, out: &Path) -> Result<(), Box<dyn std::err
                 )
             }))?
             .label("supports")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], support_colour));
+            .legend(legend_line(support_colour));
     }
     chart
         .draw_series(LineSeries::new(points, BLUE.stroke_width(1)))?
         .label(format!("k(s), {lo:.0} to {hi:.0} N/m"))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()?;
-    root.present()?;
-    Ok(())
+        .legend(legend_line(BLUE.stroke_width(2)));
+    finish(&mut chart, &root)
 }
 
 #[cfg(test)]
