@@ -76,8 +76,7 @@ pub fn span_harmonic_omegas(scenario: &protocol::Scenario) -> Result<Vec<f64>, D
     let v = scenario
         .constant_speed_mps()
         .ok_or_else(|| invalid("needs a constant speed"))?;
-    let span = plant_model::fidelity::of(scenario)
-        .map_err(|message| DesignError::Scenario { message })?
+    let span = plant_model::fidelity::of(scenario)?
         .span()
         .ok_or_else(|| invalid("needs catenary.span"))?;
     Ok(harmonics

@@ -106,9 +106,12 @@ pub enum DesignError {
     #[error("{} design rejected by the a-posteriori check `{}` at {}: value {:e}, required {}",
         .0.design, .0.check, .0.at, .0.value, .0.allowed)]
     Check(Check),
-    /// The scenario's plant cannot be built (a bad stiffness map or speed profile).
+    /// The scenario asks the design for what it cannot give (its message names the key).
     #[error("{message}")]
     Scenario { message: String },
+    /// The scenario's plant cannot be built (a bad stiffness map, speed profile or line).
+    #[error(transparent)]
+    Build(#[from] plant_model::BuildError),
 }
 
 /// The smallest eigenvalue or largest eigenvalue of one LMI at the solution.
@@ -176,8 +179,7 @@ pub struct Design {
 
 /// Designs controller and observer for a scenario's pantograph and catenary bounds.
 pub fn design(scenario: &Scenario) -> Result<Design, DesignError> {
-    let (k_min, k_max) = plant_model::build::design_bounds(scenario)
-        .map_err(|message| DesignError::Scenario { message })?;
+    let (k_min, k_max) = plant_model::build::design_bounds(scenario)?;
     design_for(scenario, Polytope::new(k_min, k_max))
 }
 

@@ -112,7 +112,7 @@ pub(crate) fn at_three_positions(
     freqs: &[f64],
 ) -> Result<Vec<PointStiffness>, DesignError> {
     let scenario_error = |message: String| DesignError::Scenario { message };
-    let params = plant_model::fe::params(scenario).map_err(scenario_error)?;
+    let params = plant_model::fe::params(scenario)?;
     let model = catenary_fe::CatenaryModel::build(&params)
         .map_err(|e| scenario_error(format!("catenary.fe: {e}")))?;
     let g = &params.geometry;

@@ -31,8 +31,7 @@ impl WireModel {
     /// independent); the lumped catenaries are springs. The value comes from the line's own
     /// parameters in closed form, not from a fit to the runs.
     pub fn of(scenario: &protocol::Scenario) -> Result<WireModel, DesignError> {
-        let fidelity = plant_model::fidelity::of(scenario)
-            .map_err(|message| DesignError::Scenario { message })?;
+        let fidelity = plant_model::fidelity::of(scenario)?;
         let Some(p) = fidelity.line() else {
             return Ok(WireModel::spring());
         };

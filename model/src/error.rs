@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use protocol::StepError;
 
 use crate::fmi::Status;
+use crate::motion::MotionError;
+use crate::spatial::MapError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
@@ -94,4 +96,44 @@ impl PlantError {
             _ => Status::Error,
         }
     }
+}
+
+/// Why the plant of a loaded scenario cannot be built: what its validation does not see (a
+/// file it carries, the line under its route). Each names the scenario key it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// The scenario lacks what its fidelity needs.
+    #[error("{key}: {message}")]
+    Missing { key: &'static str, message: String },
+    /// The finite-element catenary file does not parse.
+    #[error("catenary.fe: {name}: {}", source.message())]
+    FeSyntax {
+        name: String,
+        #[source]
+        source: toml::de::Error,
+    },
+    /// The finite-element catenary: its parameters, its model, or its static stiffness
+    /// (`what` says which, empty for the parameters).
+    #[error("catenary.fe: {name}: {what}{source}")]
+    Fe {
+        name: String,
+        what: &'static str,
+        #[source]
+        source: catenary_fe::FeError,
+    },
+    /// The route leaves the finite-element line.
+    #[error("catenary.fe: the route [{from}, {to}] m (train, simulation.duration) must lie strictly inside the line (0, {length}) m of {name}: its wire ends are pinned")]
+    RouteOffLine {
+        from: f64,
+        to: f64,
+        length: f64,
+        name: String,
+    },
+    /// The line's static stiffness samples cannot be used.
+    #[error("catenary.fe: {message}")]
+    Stiffness { message: String },
+    #[error(transparent)]
+    Map(#[from] MapError),
+    #[error("train.speed_points: {0}")]
+    Motion(#[source] MotionError),
 }

@@ -44,7 +44,7 @@ use catenary_fe::{CatenaryModel as FeModel, CatenaryParams, FeError, FeSystem, L
 use protocol::{Scenario, StepError};
 
 use crate::catenary::Catenary;
-use crate::{PlantError, SpeedProfile};
+use crate::{BuildError, PlantError, SpeedProfile};
 
 /// Largest spacing of the static stiffness samples, m (half the shipped 0.5 m element).
 pub const STIFFNESS_SPACING: f64 = 0.25;
@@ -53,21 +53,30 @@ pub const STIFFNESS_SPACING: f64 = 0.25;
 const SLOPE_DELTA: f64 = 1e-4;
 
 /// The catenary parameters of a finite-element scenario, from the text the scenario carries.
-pub fn params(s: &Scenario) -> Result<CatenaryParams, String> {
+pub fn params(s: &Scenario) -> Result<CatenaryParams, BuildError> {
     let name = s.catenary.fe.as_deref().unwrap_or("catenary.fe");
-    let text =
-        s.catenary.fe_data.as_deref().ok_or_else(|| {
-            format!("catenary.fe: the file {name} was not loaded with the scenario")
+    let text = s
+        .catenary
+        .fe_data
+        .as_deref()
+        .ok_or_else(|| BuildError::Missing {
+            key: "catenary.fe",
+            message: format!("the file {name} was not loaded with the scenario"),
         })?;
     params_from_text(text, name)
 }
 
 /// Parses and validates a `catenary-fe` catenary TOML; `name` names the file in errors.
-pub fn params_from_text(text: &str, name: &str) -> Result<CatenaryParams, String> {
-    let p: CatenaryParams =
-        toml::from_str(text).map_err(|e| format!("catenary.fe: {name}: {}", e.message()))?;
-    p.validate()
-        .map_err(|e| format!("catenary.fe: {name}: {e}"))?;
+pub fn params_from_text(text: &str, name: &str) -> Result<CatenaryParams, BuildError> {
+    let p: CatenaryParams = toml::from_str(text).map_err(|source| BuildError::FeSyntax {
+        name: name.to_string(),
+        source,
+    })?;
+    p.validate().map_err(|source| BuildError::Fe {
+        name: name.to_string(),
+        what: "",
+        source,
+    })?;
     Ok(p)
 }
 
@@ -82,20 +91,21 @@ pub struct FeStiffness {
 
 impl FeStiffness {
     /// From samples with strictly increasing s and finite k > 0.
-    pub fn from_samples(samples: &[(f64, f64)]) -> Result<FeStiffness, String> {
+    pub fn from_samples(samples: &[(f64, f64)]) -> Result<FeStiffness, BuildError> {
+        let bad = |message: String| BuildError::Stiffness { message };
         if samples.is_empty() {
-            return Err("catenary.fe: no static stiffness samples".into());
+            return Err(bad("no static stiffness samples".into()));
         }
         for (i, &(s, k)) in samples.iter().enumerate() {
             if !(k.is_finite() && k > 0.0) {
-                return Err(format!(
-                    "catenary.fe: static stiffness {k} N/m at s = {s} m: allowed is a finite k > 0 (is s a pinned end of the line?)"
-                ));
+                return Err(bad(format!(
+                    "static stiffness {k} N/m at s = {s} m: allowed is a finite k > 0 (is s a pinned end of the line?)"
+                )));
             }
             if i > 0 && s <= samples[i - 1].0 {
-                return Err(format!(
-                    "catenary.fe: stiffness samples not increasing at s = {s} m"
-                ));
+                return Err(bad(format!(
+                    "stiffness samples not increasing at s = {s} m"
+                )));
             }
         }
         let (s, k): (Vec<f64>, Vec<f64>) = samples.iter().copied().unzip();
@@ -172,7 +182,7 @@ const LINES_KEPT: usize = 8;
 static LINE_CACHE: Mutex<Vec<(LineKey, Arc<FeLine>)>> = Mutex::new(Vec::new());
 
 /// The FE catenary of a finite-element scenario with its stiffness over the scenario's route.
-pub fn line(s: &Scenario) -> Result<Arc<FeLine>, String> {
+pub fn line(s: &Scenario) -> Result<Arc<FeLine>, BuildError> {
     let (s0, s1) = crate::motion::route(s)?;
     let force = s.controller.target_force;
     let text = s.catenary.fe_data.clone().unwrap_or_default();
@@ -195,18 +205,27 @@ pub fn line(s: &Scenario) -> Result<Arc<FeLine>, String> {
     Ok(line)
 }
 
-fn build_line(s: &Scenario, force: f64, s0: f64, s1: f64) -> Result<FeLine, String> {
+fn build_line(s: &Scenario, force: f64, s0: f64, s1: f64) -> Result<FeLine, BuildError> {
     let params = params(s)?;
     let name = s.catenary.fe.as_deref().unwrap_or("catenary.fe");
     let length = params.line_length();
     if !(s0 > 0.0 && s1 < length) {
-        return Err(format!(
-            "catenary.fe: the route [{s0}, {s1}] m (train, simulation.duration) must lie strictly inside the line (0, {length}) m of {name}: its wire ends are pinned"
-        ));
+        return Err(BuildError::RouteOffLine {
+            from: s0,
+            to: s1,
+            length,
+            name: name.to_string(),
+        });
     }
-    let model = FeModel::build(&params).map_err(|e| format!("catenary.fe: {name}: {e}"))?;
-    let samples = stiffness_samples(&model, s0, s1, force)
-        .map_err(|e| format!("catenary.fe: {name}: static stiffness: {e}"))?;
+    let fe = |what| {
+        move |source| BuildError::Fe {
+            name: name.to_string(),
+            what,
+            source,
+        }
+    };
+    let model = FeModel::build(&params).map_err(fe(""))?;
+    let samples = stiffness_samples(&model, s0, s1, force).map_err(fe("static stiffness: "))?;
     Ok(FeLine {
         model,
         stiffness: FeStiffness::from_samples(&samples)?,
@@ -448,13 +467,14 @@ pub fn map_csv(input: &Path, force: Option<f64>) -> Result<(String, MapSummary),
         path: input.to_path_buf(),
         message,
     };
+    let unbuilt = |e: BuildError| bad(e.to_string());
     let text = std::fs::read_to_string(input).map_err(|source| PlantError::Read {
         path: input.to_path_buf(),
         source,
     })?;
     let name = input.display().to_string();
     let (params, scenario_force) = match toml::from_str::<CatenaryParams>(&text) {
-        Ok(_) => (params_from_text(&text, &name).map_err(bad)?, None),
+        Ok(_) => (params_from_text(&text, &name).map_err(unbuilt)?, None),
         Err(_) => {
             let s = Scenario::load(input)?;
             if s.catenary.model != protocol::scenario::CatenaryModel::FiniteElement {
@@ -462,7 +482,10 @@ pub fn map_csv(input: &Path, force: Option<f64>) -> Result<(String, MapSummary),
                     "key `catenary.model`: a scenario for `map from-fe` needs model = \"finite-element\" (or pass a catenary-fe catenary TOML)".into(),
                 ));
             }
-            (params(&s).map_err(bad)?, Some(s.controller.target_force))
+            (
+                params(&s).map_err(unbuilt)?,
+                Some(s.controller.target_force),
+            )
         }
     };
     let force = force.or(scenario_force).unwrap_or(DEFAULT_MAP_FORCE);

@@ -43,7 +43,7 @@ pub trait Fidelity {
 }
 
 /// The fidelity of scenario `s` (`catenary.model`).
-pub fn of(s: &Scenario) -> Result<Box<dyn Fidelity>, String> {
+pub fn of(s: &Scenario) -> Result<Box<dyn Fidelity>, crate::BuildError> {
     let contact = match s.catenary.contact {
         ContactModel::Bilateral => Contact::Bilateral,
         ContactModel::Unilateral => Contact::Unilateral,

@@ -22,7 +22,7 @@ pub mod spatial;
 pub mod tools;
 
 pub use contact::Contact;
-pub use error::PlantError;
+pub use error::{BuildError, PlantError};
 pub use model::{Pantograph, Polytope};
 pub use motion::SpeedProfile;
 pub use participant::Plant;

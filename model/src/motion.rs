@@ -239,7 +239,7 @@ impl InPosition {
 }
 
 /// The train's motion (`train.speed_kmh` or `train.speed_profile` + `speed_points`), in m/s.
-pub fn motion(s: &protocol::Scenario) -> Result<SpeedProfile, String> {
+pub fn motion(s: &protocol::Scenario) -> Result<SpeedProfile, crate::BuildError> {
     let t = &s.train;
     let result = match (t.speed_kmh, t.speed_profile, &t.speed_points) {
         (Some(v), _, _) => SpeedProfile::constant(v / 3.6),
@@ -250,13 +250,18 @@ pub fn motion(s: &protocol::Scenario) -> Result<SpeedProfile, String> {
                 protocol::scenario::ProfileAxis::Position => SpeedProfile::in_position(&points),
             }
         }
-        _ => return Err("train: no speed given".into()),
+        _ => {
+            return Err(crate::BuildError::Missing {
+                key: "train",
+                message: "no speed given".into(),
+            })
+        }
     };
-    result.map_err(|e| format!("train.speed_points: {e}"))
+    result.map_err(crate::BuildError::Motion)
 }
 
 /// Positions [s(0), s(duration)] the run visits.
-pub fn route(s: &protocol::Scenario) -> Result<(f64, f64), String> {
+pub fn route(s: &protocol::Scenario) -> Result<(f64, f64), crate::BuildError> {
     Ok(motion(s)?.route(s.simulation.duration))
 }
 

@@ -125,9 +125,9 @@ impl Plant {
     /// Instantiates the plant of a scenario at its initial state (communication point 0): its
     /// catenary model, train motion and contact.
     pub fn new(scenario: &Scenario) -> Result<Plant, StepError> {
-        let setup = |message: String| StepError::Setup {
+        let setup = |e: crate::BuildError| StepError::Setup {
             participant: NAME,
-            message,
+            message: e.to_string(),
         };
         let motion = crate::build::motion(scenario).map_err(setup)?;
         if scenario.catenary.model == CatenaryModel::FiniteElement {
@@ -156,9 +156,9 @@ impl Plant {
         scenario: &Scenario,
         catenary: Box<dyn Catenary>,
     ) -> Result<Plant, StepError> {
-        let motion = crate::build::motion(scenario).map_err(|message| StepError::Setup {
+        let motion = crate::build::motion(scenario).map_err(|e| StepError::Setup {
             participant: NAME,
-            message,
+            message: e.to_string(),
         })?;
         Ok(Plant::with_parts(
             scenario,

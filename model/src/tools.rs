@@ -14,9 +14,9 @@ use crate::Plant;
 /// A(k), B, C(k) at both vertices with the open-loop eigenvalues.
 pub fn describe_model(scenario: &Scenario) -> Result<String, PlantError> {
     let p = Pantograph::from_config(&scenario.pantograph);
-    let (lo, hi) = crate::build::design_bounds(scenario).map_err(|message| StepError::Setup {
+    let (lo, hi) = crate::build::design_bounds(scenario).map_err(|e| StepError::Setup {
         participant: "plant",
-        message,
+        message: e.to_string(),
     })?;
     let poly = Polytope::new(lo, hi);
     let mut s = String::new();

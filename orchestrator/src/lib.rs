@@ -142,8 +142,8 @@ pub fn fidelity(
     path: &std::path::Path,
     scenario: &protocol::Scenario,
 ) -> Result<Box<dyn plant::fidelity::Fidelity>, OrchestratorError> {
-    plant::fidelity::of(scenario).map_err(|message| OrchestratorError::Usage {
-        message: format!("{}: {message}", path.display()),
+    plant::fidelity::of(scenario).map_err(|e| OrchestratorError::Usage {
+        message: format!("{}: {e}", path.display()),
     })
 }
 

@@ -135,11 +135,10 @@ pub fn check(
     scenario: &Scenario,
     gains: &Gains,
 ) -> Result<Option<RestCheck>, OrchestratorError> {
-    let fidelity =
-        plant::fidelity::of(scenario).map_err(|message| OrchestratorError::Certificate {
-            subject: path.display().to_string(),
-            message,
-        })?;
+    let fidelity = plant::fidelity::of(scenario).map_err(|e| OrchestratorError::Certificate {
+        subject: path.display().to_string(),
+        message: e.to_string(),
+    })?;
     let Some(params) = fidelity.line() else {
         return Ok(None);
     };

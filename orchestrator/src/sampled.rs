@@ -214,7 +214,7 @@ pub fn certify_at(
 
 /// The fastest change of the stiffness the run's head sees, N/m per s: the catenary sampled
 /// at every communication point of the run (for any fidelity, its static stiffness).
-pub fn stiffness_rate(scenario: &Scenario) -> Result<f64, String> {
+pub fn stiffness_rate(scenario: &Scenario) -> Result<f64, plant::BuildError> {
     let catenary = plant::build::catenary(scenario)?;
     let motion = plant::build::motion(scenario)?;
     let h = scenario.simulation.step;
@@ -244,9 +244,9 @@ pub fn certified_limit(
 }
 
 fn rate_of(path: &std::path::Path, scenario: &Scenario) -> Result<f64, OrchestratorError> {
-    stiffness_rate(scenario).map_err(|message| OrchestratorError::Recording {
+    stiffness_rate(scenario).map_err(|e| OrchestratorError::Recording {
         path: path.to_path_buf(),
-        message,
+        message: e.to_string(),
     })
 }
 

@@ -27,7 +27,7 @@ pub struct LineStructure {
 
 impl LineStructure {
     /// The structure of the scenario's line over the positions the run visits.
-    pub fn of(scenario: &protocol::Scenario) -> Result<LineStructure, String> {
+    pub fn of(scenario: &protocol::Scenario) -> Result<LineStructure, plant::BuildError> {
         let (from, to) = plant::build::route(scenario)?;
         let layout = plant::fidelity::of(scenario)?.layout(from, to);
         let (supports, droppers) = (layout.supports, layout.droppers);

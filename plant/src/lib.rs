@@ -5,7 +5,7 @@
 
 pub use plant_model::{
     build, catenary, contact, error, fe, fidelity, integrator, model, motion, participant, sensors,
-    tools, Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
+    tools, BuildError, Contact, Pantograph, Plant, PlantError, Polytope, SpatialMap, SpeedProfile,
 };
 
 pub mod figure;

@@ -23,8 +23,10 @@ pub use pb::Role;
 /// the step messages around the loop as [`pb::StepBundle`]s (three deliveries per step), the
 /// orchestrator's batched copies ([`pb::OutputCopies`]) instead of its per-step copy of every
 /// output, and `COMMAND_SALVAGE`; version 4 the observer's exact integration
-/// (`Instantiate.observer_integration`), which a participant of version 3 would not run.
-pub const PROTOCOL_VERSION: u32 = 4;
+/// (`Instantiate.observer_integration`), which a participant of version 3 would not run;
+/// version 5 the gains as typed messages ([`pb::ControllerGains`], [`pb::ObserverGains`])
+/// instead of positional lists (recordings of earlier versions are still read from those).
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// The encoded `google.protobuf.FileDescriptorSet` of `pac/v1/pac.proto`.
 pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/pac_descriptor.bin"));
@@ -409,21 +411,17 @@ pub fn checkpoint_state(step: u64, bytes: &[u8]) -> Result<Vec<f64>, WireError> 
 
 impl Instantiation {
     pub fn to_message(&self) -> pb::Instantiate {
-        let (form, gain) = (self.observer.form().as_str(), self.observer.flat());
-        let mut controller_gain = self.controller.k.to_vec();
-        controller_gain.extend(self.controller.k_actuator);
-        for r in self.controller.resonators.as_slice() {
-            controller_gain.extend([r.omega, r.k[0], r.k[1]]);
-        }
         pb::Instantiate {
             protocol_version: PROTOCOL_VERSION,
             run_id: self.run_id.clone(),
             scenario_toml: self.scenario.to_toml_string(),
             k_min: self.k_min,
             k_max: self.k_max,
-            controller_gain,
-            observer_form: form.to_string(),
-            observer_gain: gain,
+            controller_gain: Vec::new(),
+            observer_form: String::new(),
+            observer_gain: Vec::new(),
+            controller: Some(controller_message(&self.controller)),
+            observer: Some(observer_message(&self.observer)),
             observer_substeps: self.observer_integration.substeps(),
             observer_integration: self.observer_integration.as_str().to_string(),
             checkpoint_every: self.checkpoint_every,
@@ -451,50 +449,19 @@ impl Instantiation {
         };
         let scenario = Scenario::from_toml_str(&m.scenario_toml, std::path::Path::new("<wire>"))
             .map_err(|e| invalid(format!("scenario: {e}")))?;
-        let cg = &m.controller_gain;
-        let resonators: Vec<Resonator> = cg
-            .get(6..)
-            .unwrap_or_default()
-            .chunks(3)
-            .map(|c| Resonator {
-                omega: c[0],
-                k: [
-                    c.get(1).copied().unwrap_or(0.0),
-                    c.get(2).copied().unwrap_or(0.0),
-                ],
-            })
-            .collect();
-        let controller = match (cg.len(), Resonators::new(&resonators)) {
-            (5, _) => ControllerGains {
-                k: [cg[0], cg[1], cg[2], cg[3], cg[4]],
-                k_actuator: None,
-                resonators: Resonators::default(),
-            },
-            (n, Some(resonators)) if n >= 6 && (n - 6) % 3 == 0 => ControllerGains {
-                k: [cg[0], cg[1], cg[2], cg[3], cg[4]],
-                k_actuator: Some(cg[5]),
-                resonators,
-            },
-            (n, _) => {
-                return Err(invalid(format!(
-                    "{n} controller gains, expected 5 (or 6 with K_actuator, plus 3 per \
-                     resonator, at most {MAX_RESONATORS})"
-                )))
+        let (controller, observer) = match (&m.controller, &m.observer) {
+            (Some(c), Some(o)) => (
+                controller_from_message(c).map_err(invalid)?,
+                observer_from_message(o).map_err(invalid)?,
+            ),
+            (None, None) => positional_gains(m).map_err(invalid)?,
+            _ => {
+                return Err(invalid(
+                    "controller and observer gains: both or neither (protocol version 4 and \
+                     earlier: the positional lists)"
+                        .into(),
+                ))
             }
-        };
-        let g = &m.observer_gain;
-        let form = match m.observer_form.as_str() {
-            "paper" => Some(ObserverForm::Paper),
-            "normalized" => Some(ObserverForm::Normalized),
-            "instrumented" => Some(ObserverForm::Instrumented),
-            _ => None,
-        };
-        let Some(observer) = form.and_then(|f| ObserverGains::from_flat(f, g)) else {
-            return Err(invalid(format!(
-                "observer form `{}` with {} gains (paper: 8, normalized: 4, instrumented: 20)",
-                m.observer_form,
-                g.len()
-            )));
         };
         if observer.form() != scenario.observer.form {
             return Err(invalid(format!(
@@ -503,10 +470,15 @@ impl Instantiation {
                 scenario.observer.form.as_str()
             )));
         }
-        // Name the first bad field, so a peer sending garbage can be told what it got wrong.
+        // Name the first bad value, so a peer sending garbage can be told what it got wrong.
+        let mut controller_values = controller.k.to_vec();
+        controller_values.extend(controller.k_actuator);
+        for r in controller.resonators.as_slice() {
+            controller_values.extend([r.omega, r.k[0], r.k[1]]);
+        }
         let gains = [
-            ("controller_gain", &m.controller_gain),
-            ("observer_gain", g),
+            ("controller_gain", controller_values),
+            ("observer_gain", observer.flat()),
         ];
         for (field, values) in gains {
             if let Some(i) = values.iter().position(|x| !x.is_finite()) {
@@ -583,3 +555,152 @@ impl Instantiation {
 #[cfg(test)]
 #[path = "tests/wire.rs"]
 mod tests;
+
+fn controller_message(c: &ControllerGains) -> pb::ControllerGains {
+    pb::ControllerGains {
+        k: c.k.to_vec(),
+        k_actuator: c.k_actuator,
+        resonators: c
+            .resonators
+            .as_slice()
+            .iter()
+            .map(|r| pb::Resonator {
+                omega: r.omega,
+                k_r: r.k[0],
+                k_r_dot: r.k[1],
+            })
+            .collect(),
+    }
+}
+
+fn observer_message(o: &ObserverGains) -> pb::ObserverGains {
+    use pb::observer_gains::Form;
+    let gain = |l: &[f64; 4]| pb::ObserverGain { l: l.to_vec() };
+    let form = match o {
+        ObserverGains::Paper([l1, l2]) => Form::Paper(pb::PaperObserverGains {
+            l1: Some(gain(l1)),
+            l2: Some(gain(l2)),
+        }),
+        ObserverGains::Normalized(l) => Form::Normalized(gain(l)),
+        ObserverGains::Instrumented(columns) => Form::Instrumented(pb::InstrumentedObserverGains {
+            columns: columns.iter().map(gain).collect(),
+        }),
+    };
+    pb::ObserverGains { form: Some(form) }
+}
+
+fn controller_from_message(c: &pb::ControllerGains) -> Result<ControllerGains, String> {
+    let k: [f64; 5] =
+        c.k.as_slice()
+            .try_into()
+            .map_err(|_| format!("controller K: {} values, expected 5", c.k.len()))?;
+    let list: Vec<Resonator> = c
+        .resonators
+        .iter()
+        .map(|r| Resonator {
+            omega: r.omega,
+            k: [r.k_r, r.k_r_dot],
+        })
+        .collect();
+    let resonators = Resonators::new(&list).ok_or_else(|| {
+        format!(
+            "{} controller resonators, at most {MAX_RESONATORS}",
+            list.len()
+        )
+    })?;
+    if !resonators.is_empty() && c.k_actuator.is_none() {
+        return Err(
+            "controller resonators without K_actuator (a catenary-aware design has both)".into(),
+        );
+    }
+    Ok(ControllerGains {
+        k,
+        k_actuator: c.k_actuator,
+        resonators,
+    })
+}
+
+fn observer_from_message(o: &pb::ObserverGains) -> Result<ObserverGains, String> {
+    use pb::observer_gains::Form;
+    let four = |g: Option<&pb::ObserverGain>, what: &str| -> Result<[f64; 4], String> {
+        let l = g.map_or(&[][..], |g| g.l.as_slice());
+        l.try_into()
+            .map_err(|_| format!("observer gain {what}: {} values, expected 4", l.len()))
+    };
+    match &o.form {
+        Some(Form::Paper(p)) => Ok(ObserverGains::Paper([
+            four(p.l1.as_ref(), "L1")?,
+            four(p.l2.as_ref(), "L2")?,
+        ])),
+        Some(Form::Normalized(l)) => Ok(ObserverGains::Normalized(four(Some(l), "L")?)),
+        Some(Form::Instrumented(i)) => {
+            if i.columns.len() != 5 {
+                return Err(format!(
+                    "instrumented observer gain: {} columns, expected 5",
+                    i.columns.len()
+                ));
+            }
+            let column = |j: usize| four(Some(&i.columns[j]), &format!("column {j}"));
+            Ok(ObserverGains::Instrumented([
+                column(0)?,
+                column(1)?,
+                column(2)?,
+                column(3)?,
+                column(4)?,
+            ]))
+        }
+        None => Err("observer gains without a form".into()),
+    }
+}
+
+/// The gains of an Instantiate of protocol version 4 or earlier: positional lists.
+fn positional_gains(m: &pb::Instantiate) -> Result<(ControllerGains, ObserverGains), String> {
+    let cg = &m.controller_gain;
+    let resonators: Vec<Resonator> = cg
+        .get(6..)
+        .unwrap_or_default()
+        .chunks(3)
+        .map(|c| Resonator {
+            omega: c[0],
+            k: [
+                c.get(1).copied().unwrap_or(0.0),
+                c.get(2).copied().unwrap_or(0.0),
+            ],
+        })
+        .collect();
+    let controller = match (cg.len(), Resonators::new(&resonators)) {
+        (5, _) => ControllerGains {
+            k: [cg[0], cg[1], cg[2], cg[3], cg[4]],
+            k_actuator: None,
+            resonators: Resonators::default(),
+        },
+        (n, Some(resonators)) if n >= 6 && (n - 6) % 3 == 0 => ControllerGains {
+            k: [cg[0], cg[1], cg[2], cg[3], cg[4]],
+            k_actuator: Some(cg[5]),
+            resonators,
+        },
+        (n, _) => {
+            return Err(format!(
+                "{n} controller gains, expected 5 (or 6 with K_actuator, plus 3 per \
+                 resonator, at most {MAX_RESONATORS})"
+            ))
+        }
+    };
+    let g = &m.observer_gain;
+    let form = match m.observer_form.as_str() {
+        "paper" => Some(ObserverForm::Paper),
+        "normalized" => Some(ObserverForm::Normalized),
+        "instrumented" => Some(ObserverForm::Instrumented),
+        _ => None,
+    };
+    let observer = form
+        .and_then(|f| ObserverGains::from_flat(f, g))
+        .ok_or_else(|| {
+            format!(
+                "observer form `{}` with {} gains (paper: 8, normalized: 4, instrumented: 20)",
+                m.observer_form,
+                g.len()
+            )
+        })?;
+    Ok((controller, observer))
+}

@@ -209,14 +209,14 @@ pub fn step_to_end(
 ) -> Result<(), RuntimeError> {
     let role = link.role();
     let stage = schedule::stage(role).ok_or(RuntimeError::Refused {
-        role: role,
+        role,
         reason: "the schedule has no stage for this role".into(),
     })?;
     let run = link.run_id().to_string();
     // Step messages arrive around the loop, in the predecessor's bundles; the `out` key this
     // role audits carries none in a run.
     let predecessor = schedule::predecessor(role).ok_or(RuntimeError::Refused {
-        role: role,
+        role,
         reason: "the schedule has no predecessor for this role".into(),
     })?;
     link.subscribe_relay(predecessor)?;

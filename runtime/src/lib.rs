@@ -67,7 +67,7 @@ pub fn expect_step<M: prost::Message + Default>(
     let got = step_of(&m);
     if got != expected {
         return Err(RuntimeError::OutOfOrder {
-            role: role,
+            role,
             key: key.to_string(),
             expected,
             got,

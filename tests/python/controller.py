@@ -15,7 +15,7 @@ import tomllib
 import zenoh
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 # The orchestrator takes its copies of our outputs in batches of at most this many steps.
 COPY_BATCH = 64
 
@@ -110,7 +110,7 @@ def main():
     if inst.protocol_version != PROTOCOL_VERSION:
         sys.exit(f"python controller: orchestrator speaks protocol {inst.protocol_version}")
     scenario = tomllib.loads(inst.scenario_toml)
-    gain = list(inst.controller_gain)
+    gain = list(inst.controller.k)
     h = scenario["simulation"]["step"]
     n = round(scenario["simulation"]["duration"] / h)
     target = scenario["controller"]["target_force"]

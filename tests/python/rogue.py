@@ -17,7 +17,7 @@ import zenoh
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
 # The run's protocol version (protocol::wire::PROTOCOL_VERSION); version 1 is the old one.
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 
 
 def classes(path):

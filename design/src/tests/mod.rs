@@ -155,7 +155,7 @@ fn unreachable_observer_rate_is_refused_not_returned() {
             assert!(lmi.contains("(14)"), "{lmi}");
         }
         Err(DesignError::Check(c)) => assert_eq!(c.design, "observer"),
-        Err(e @ DesignError::Scenario { .. }) => panic!("{e}"),
+        Err(e @ (DesignError::Scenario { .. } | DesignError::Build(_))) => panic!("{e}"),
         Ok(d) => panic!("expected a refusal, got {:?}", d.observer.gains),
     }
 }
@@ -182,7 +182,7 @@ fn infeasible_controller_region_is_reported_with_the_lmi() {
             assert!(lmi.contains("(10)"), "{lmi}");
         }
         Err(DesignError::Check(c)) => assert_eq!(c.design, "controller"),
-        Err(e @ DesignError::Scenario { .. }) => panic!("{e}"),
+        Err(e @ (DesignError::Scenario { .. } | DesignError::Build(_))) => panic!("{e}"),
         Ok(_) => panic!("a one-wide region must not be met"),
     }
 }

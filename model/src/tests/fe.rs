@@ -132,14 +132,14 @@ fn stiffness_interpolates_linearly_with_exact_bounds() {
 fn a_route_off_the_line_is_refused_naming_the_key() {
     let mut s = scenario(0.01);
     s.simulation.duration = 10.0; // 60 m + 833 m: past the 600 m line
-    let e = line(&s).expect_err("off the line");
+    let e = line(&s).expect_err("off the line").to_string();
     assert!(
         e.starts_with("catenary.fe:") && e.contains("strictly inside"),
         "{e}"
     );
     s.train.speed_points = Some(vec![[0.0, 300.0]]);
     s.simulation.duration = 1.0;
-    let e = line(&s).expect_err("from the pinned end");
+    let e = line(&s).expect_err("from the pinned end").to_string();
     assert!(e.contains("pinned"), "{e}");
 }
 

@@ -243,7 +243,7 @@ fn answers(
         let ready: pb::Ready = wire::decode(&bytes)?;
         if ready.protocol_version != PROTOCOL_VERSION {
             return Err(RuntimeError::Version {
-                role: role,
+                role,
                 us: Role::Orchestrator,
                 theirs: ready.protocol_version,
                 ours: PROTOCOL_VERSION,
@@ -251,7 +251,7 @@ fn answers(
         }
         if !ready.error.is_empty() {
             return Err(RuntimeError::Refused {
-                role: role,
+                role,
                 reason: ready.error,
             });
         }

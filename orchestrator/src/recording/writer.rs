@@ -172,10 +172,10 @@ impl Recorder {
             sequence: 0,
             step_ns: (h * 1e9).round() as u64,
             path: path.to_path_buf(),
-            catenary: plant::build::catenary(info.scenario).map_err(|message| {
+            catenary: plant::build::catenary(info.scenario).map_err(|e| {
                 OrchestratorError::Recording {
                     path: path.to_path_buf(),
-                    message,
+                    message: e.to_string(),
                 }
             })?,
             window: info.scenario.catenary.span.unwrap_or(WIRE_WINDOW),
@@ -200,10 +200,10 @@ impl Recorder {
         }
         let urdf = crate::scene::ros2_string(&crate::scene::urdf());
         self.message(crate::scene::URDF_TOPIC, 0, &urdf)?;
-        let line = crate::structure::LineStructure::of(info.scenario).map_err(|message| {
+        let line = crate::structure::LineStructure::of(info.scenario).map_err(|e| {
             OrchestratorError::Recording {
                 path: path.clone(),
-                message,
+                message: e.to_string(),
             }
         })?;
         let (name, encoding, data) = crate::scene::ros2_string_schema();

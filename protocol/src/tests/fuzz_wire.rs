@@ -290,9 +290,17 @@ proptest! {
             (Ok(i), None) => {
                 // What was accepted goes back out as the same message, but for the version and
                 // the scenario text, which is re-serialised.
+                // The positional lists it was given are read into the gains the typed message
+                // carries, and that message reads back as the same instantiation.
                 let back = i.to_message();
-                prop_assert_eq!(back.controller_gain, m.controller_gain);
-                prop_assert_eq!(back.observer_gain, m.observer_gain);
+                prop_assert_eq!(&Instantiation::from_message(&back).unwrap(), &i);
+                let mut controller = i.controller.k.to_vec();
+                controller.extend(i.controller.k_actuator);
+                for r in i.controller.resonators.as_slice() {
+                    controller.extend([r.omega, r.k[0], r.k[1]]);
+                }
+                prop_assert_eq!(controller, m.controller_gain);
+                prop_assert_eq!(i.observer.flat(), m.observer_gain);
             }
             (Err(e), Some(complaint)) => {
                 let shown = e.to_string();

@@ -125,17 +125,74 @@ fn resonators_cross_the_wire_and_a_partial_one_is_refused() {
     ])
     .unwrap();
     let m = i.to_message();
-    assert_eq!(m.controller_gain.len(), 6 + 2 * 3);
+    assert_eq!(m.controller.as_ref().map(|c| c.resonators.len()), Some(2));
     let back = Instantiation::from_message(&decode::<pb::Instantiate>(&encode(&m)).unwrap());
     assert_eq!(back.unwrap(), i);
-    let mut cut = m.clone();
+    let mut many = m.clone();
+    if let Some(c) = many.controller.as_mut() {
+        c.resonators.extend(c.resonators.clone());
+        c.resonators.push(c.resonators[0]);
+    }
+    let e = Instantiation::from_message(&many).unwrap_err().to_string();
+    assert!(e.contains("at most 4"), "{e}");
+    // The positional lists of protocol version 4 and earlier.
+    let old = positional(&i);
+    assert_eq!(old.controller_gain.len(), 6 + 2 * 3);
+    assert_eq!(Instantiation::from_message(&old).unwrap(), i);
+    let mut cut = old.clone();
     cut.controller_gain.pop();
     let e = Instantiation::from_message(&cut).unwrap_err().to_string();
     assert!(e.contains("3 per resonator"), "{e}");
-    let mut many = m;
+    let mut many = old;
     many.controller_gain.extend([1.0; 9]);
     let e = Instantiation::from_message(&many).unwrap_err().to_string();
     assert!(e.contains("at most 4"), "{e}");
+}
+
+/// The Instantiate of `i` as protocol version 4 wrote it: the gains as positional lists.
+fn positional(i: &Instantiation) -> pb::Instantiate {
+    let mut m = i.to_message();
+    m.protocol_version = 4;
+    m.controller = None;
+    m.observer = None;
+    m.controller_gain = i.controller.k.to_vec();
+    m.controller_gain.extend(i.controller.k_actuator);
+    for r in i.controller.resonators.as_slice() {
+        m.controller_gain.extend([r.omega, r.k[0], r.k[1]]);
+    }
+    m.observer_form = i.observer.form().as_str().to_string();
+    m.observer_gain = i.observer.flat();
+    m
+}
+
+#[test]
+fn gains_are_typed_on_the_wire_and_the_positional_lists_of_older_recordings_still_read() {
+    for observer in [
+        ObserverGains::Paper([[0.1, 0.2, 0.3, 0.4], [0.5, 0.6, 0.7, 0.8]]),
+        ObserverGains::Normalized([0.1, 0.2, 0.3, 0.4]),
+    ] {
+        let mut i = instantiation();
+        if let ObserverGains::Normalized(_) = observer {
+            i.scenario.observer.form = crate::scenario::ObserverForm::Normalized;
+        }
+        i.observer = observer;
+        let m = i.to_message();
+        assert!(m.controller_gain.is_empty() && m.observer_gain.is_empty());
+        assert!(m.observer_form.is_empty());
+        assert_eq!(Instantiation::from_message(&m).unwrap(), i);
+        assert_eq!(Instantiation::from_message(&positional(&i)).unwrap(), i);
+        // One typed half without the other is neither version's message.
+        let mut half = m.clone();
+        half.observer = None;
+        let e = Instantiation::from_message(&half).unwrap_err().to_string();
+        assert!(e.contains("both or neither"), "{e}");
+        let mut short = m;
+        if let Some(c) = short.controller.as_mut() {
+            c.k.pop();
+        }
+        let e = Instantiation::from_message(&short).unwrap_err().to_string();
+        assert!(e.contains("controller K: 4 values, expected 5"), "{e}");
+    }
 }
 
 #[test]
@@ -160,14 +217,38 @@ fn doubles_cross_the_wire_bit_for_bit() {
 
 #[test]
 fn bad_instantiations_are_refused_with_a_reason() {
-    let mut m = instantiation().to_message();
+    // The positional lists of protocol version 4 and earlier.
+    let mut m = positional(&instantiation());
     m.controller_gain.pop();
     let e = Instantiation::from_message(&m).unwrap_err().to_string();
     assert!(e.contains("controller gains"), "{e}");
-    let mut m = instantiation().to_message();
+    let mut m = positional(&instantiation());
     m.observer_form = "normalized".into();
     let e = Instantiation::from_message(&m).unwrap_err().to_string();
     assert!(e.contains("observer form"), "{e}");
+    // The typed gains.
+    let mut m = instantiation().to_message();
+    m.observer = Some(pb::ObserverGains {
+        form: Some(pb::observer_gains::Form::Normalized(pb::ObserverGain {
+            l: vec![0.1; 4],
+        })),
+    });
+    let e = Instantiation::from_message(&m).unwrap_err().to_string();
+    assert!(e.contains("observer gains of form `normalized`"), "{e}");
+    let mut m = instantiation().to_message();
+    if let Some(pb::observer_gains::Form::Paper(p)) =
+        m.observer.as_mut().and_then(|o| o.form.as_mut())
+    {
+        p.l2 = None;
+    }
+    let e = Instantiation::from_message(&m).unwrap_err().to_string();
+    assert!(e.contains("observer gain L2: 0 values, expected 4"), "{e}");
+    let mut m = instantiation().to_message();
+    if let Some(c) = m.controller.as_mut() {
+        c.k[2] = f64::NAN;
+    }
+    let e = Instantiation::from_message(&m).unwrap_err().to_string();
+    assert!(e.contains("controller_gain[2] = NaN"), "{e}");
     let mut m = instantiation().to_message();
     m.scenario_toml = "nonsense".into();
     assert!(Instantiation::from_message(&m).is_err());
