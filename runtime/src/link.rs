@@ -39,7 +39,7 @@ pub(crate) enum Incoming {
     Relayed(Vec<(String, Vec<u8>, Vec<u8>)>),
 }
 
-/// Opens a Zenoh router (see [`router_config`]); it routes for its clients while the returned
+/// Opens a Zenoh router (see [`crate::router_config`]); it routes for its clients while the returned
 /// session is open.
 pub fn open_router(config: zenoh::Config) -> Result<Session, RuntimeError> {
     zenoh::open(config).wait().map_err(zerr)
