@@ -289,6 +289,8 @@ fn bench_reports_its_json_keys() {
             scenario.to_str().unwrap(),
             "--repetitions",
             "3",
+            "--realtime-scenario",
+            scenario.to_str().unwrap(),
             "--json",
             "b.json",
         ],
@@ -298,6 +300,18 @@ fn bench_reports_its_json_keys() {
         serde_json::from_str(&fs::read_to_string(dir.path().join("b.json")).unwrap()).unwrap();
     assert!(json["in_process_steps_per_s"].as_f64().unwrap() > 0.0);
     assert!(json["design_ms"].as_f64().unwrap() > 0.0);
+    // The whole run: 5 s simulated, timed from outside, so at least the wall time of a run.
+    let whole = &json["whole_run"];
+    assert_eq!(whole["simulated_seconds"].as_f64(), Some(5.0));
+    let seconds = whole["seconds"].as_f64().unwrap();
+    assert!(seconds > 0.0, "{whole}");
+    assert_eq!(whole["real_time_factor"].as_f64(), Some(5.0 / seconds));
+    assert!(
+        fs::read_dir(dir.path())
+            .unwrap()
+            .all(|e| e.unwrap().file_name() != "recordings"),
+        "the timed runs record nothing"
+    );
 }
 
 /// The bench's socket ring as `orchestrator bench` starts it: three `ring-node --socket`

@@ -1,5 +1,6 @@
 //! `orchestrator bench --in-process`: engine throughput and design time, measured in one run.
 
+use std::path::Path;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -20,6 +21,64 @@ pub struct BenchReport {
     pub design_repetitions: usize,
     pub run_repetitions: usize,
     pub steps_per_run: u64,
+    /// A whole run of the real-time scenario (`bench --realtime-scenario`), if it was timed.
+    pub whole_run: Option<WholeRun>,
+}
+
+/// A whole `orchestrator run SCENARIO --in-process --no-record --quiet`, timed from outside.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WholeRun {
+    pub scenario: String,
+    /// Median wall time of the process, s: what a user waits for, its set-up included.
+    pub seconds: f64,
+    pub simulated_seconds: f64,
+    /// Simulated over wall seconds.
+    pub real_time_factor: f64,
+    pub repetitions: usize,
+}
+
+/// Times `repetitions` whole runs of `scenario` as child processes of this binary. Each is a
+/// process of its own because one process caches what a run sets up (a finite-element line,
+/// its stiffness samples), and a user's run pays for it every time.
+pub fn whole_run(scenario: &Path, repetitions: usize) -> Result<WholeRun, OrchestratorError> {
+    let failed = |message: String| OrchestratorError::TimedRun {
+        scenario: scenario.to_path_buf(),
+        message,
+    };
+    let loaded = protocol::Scenario::load(scenario)?;
+    let exe = std::env::current_exe().map_err(|e| failed(format!("this executable: {e}")))?;
+    let mut times = Vec::with_capacity(repetitions.max(1));
+    for _ in 0..repetitions.max(1) {
+        let start = Instant::now();
+        let out = std::process::Command::new(&exe)
+            .arg("run")
+            .arg(scenario)
+            .args(["--in-process", "--no-record", "--quiet"])
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .output()
+            .map_err(|source| OrchestratorError::Spawn {
+                program: exe.clone(),
+                source,
+            })?;
+        times.push(start.elapsed().as_secs_f64());
+        if !out.status.success() {
+            return Err(failed(format!(
+                "{}: {}",
+                out.status,
+                String::from_utf8_lossy(&out.stderr).trim()
+            )));
+        }
+    }
+    let seconds = median(times);
+    let simulated_seconds = loaded.simulation.duration;
+    Ok(WholeRun {
+        scenario: crate::scenario_name(scenario),
+        seconds,
+        simulated_seconds,
+        real_time_factor: simulated_seconds / seconds,
+        repetitions: repetitions.max(1),
+    })
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -88,6 +147,7 @@ pub fn in_process(
         design_repetitions: design_repetitions.max(1),
         run_repetitions: run_repetitions.max(1),
         steps_per_run: steps,
+        whole_run: None,
     })
 }
 
@@ -208,6 +268,8 @@ pub fn distributed(
 #[derive(Debug, Clone, Serialize)]
 pub struct FullBenchReport {
     pub scenario: String,
+    /// A whole in-process run of the real-time scenario, set-up included.
+    pub whole_run: Option<WholeRun>,
     /// The same ring over Unix-domain sockets, no Zenoh (`socket_ring`): the machine's floor.
     pub socket_ring_steps_per_s: f64,
     pub raw_ring_steps_per_s: f64,

@@ -135,6 +135,9 @@ pub enum OrchestratorError {
     /// A command-line value outside what it allows (the message names the option).
     #[error("{message}")]
     Usage { message: String },
+    /// A whole run that `orchestrator bench` times did not succeed.
+    #[error("{}: the timed run failed: {message}", scenario.display())]
+    TimedRun { scenario: PathBuf, message: String },
 }
 
 /// The plant fidelity of a loaded scenario (`plant::fidelity`), its error naming the file.

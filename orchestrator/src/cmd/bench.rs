@@ -13,6 +13,14 @@ pub struct Args {
     pub distributed_seconds: f64,
     #[arg(long, default_value = "scenarios/paper.toml")]
     pub scenario: PathBuf,
+    /// The scenario whose whole in-process run (`run --in-process`, set-up included, as a
+    /// process of its own) is timed against its simulated time.
+    #[arg(
+        long,
+        value_name = "SCENARIO",
+        default_value = "scenarios/fe-active-300kmh.toml"
+    )]
+    pub realtime_scenario: PathBuf,
     /// Also write the figures as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -35,6 +43,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         in_process,
         distributed_seconds,
         scenario,
+        realtime_scenario,
         json,
         repetitions,
         loop_cpu,
@@ -43,7 +52,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     let cpu = loop_cpu.resolve()?;
     let prepared = orchestrator::prepare(&scenario)?;
     let name = orchestrator::scenario_name(&scenario);
-    let report = bench::in_process(&prepared, &name, repetitions, repetitions)?;
+    let mut report = bench::in_process(&prepared, &name, repetitions, repetitions)?;
     println!(
         "bench {} ({} steps per run, medians of {} repetitions)",
         report.scenario, report.steps_per_run, report.run_repetitions
@@ -63,6 +72,17 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         report.certificate_ms,
         100.0 / (report.design_ms + report.certificate_ms)
     );
+    let whole = bench::whole_run(&realtime_scenario, repetitions.min(5))?;
+    println!(
+        "  whole run    {:>12.3} s         ({}, in-process, set-up included, {} s simulated: \
+         {:.2}x real time; target >= 5x; median of {})",
+        whole.seconds,
+        whole.scenario,
+        whole.simulated_seconds,
+        whole.real_time_factor,
+        whole.repetitions
+    );
+    report.whole_run = Some(whole);
     if in_process {
         write_json(json.as_deref(), &report)?;
         return Ok(());
@@ -122,6 +142,7 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     let (dist, rec) = (median(runs), median(recorded));
     let full = bench::FullBenchReport {
         scenario: name,
+        whole_run: report.whole_run.clone(),
         socket_ring_steps_per_s: socket,
         raw_ring_steps_per_s: ring,
         distributed_steps_per_s: dist,
