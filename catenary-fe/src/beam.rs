@@ -94,4 +94,128 @@ mod tests {
         assert_eq!(shape(0.0, l), [1.0, 0.0, 0.0, 0.0]);
         assert_eq!(shape(1.0, l), [0.0, 0.0, 1.0, 0.0]);
     }
+
+    /// One span of the shipped contact wire (60 m, 0.5 m elements, pinned ends: w = 0, θ free),
+    /// assembled from these elements: (K, M) with the pinned ends' w removed.
+    fn pinned_span() -> (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>, Wire) {
+        let wire = Wire {
+            rho: 1.35,
+            t: 20_000.0,
+            ei: 195.0,
+            length: 60.0,
+        };
+        let n = SPAN_ELEMENTS;
+        let l = wire.length / n as f64;
+        let dofs = 2 * (n + 1);
+        let mut k = nalgebra::DMatrix::zeros(dofs, dofs);
+        let mut m = nalgebra::DMatrix::zeros(dofs, dofs);
+        let (kb, kg, me) = (
+            bending_stiffness(wire.ei, l),
+            geometric_stiffness(wire.t, l),
+            consistent_mass(wire.rho, l),
+        );
+        for e in 0..n {
+            for i in 0..4 {
+                for j in 0..4 {
+                    k[(2 * e + i, 2 * e + j)] += kb[i][j] + kg[i][j];
+                    m[(2 * e + i, 2 * e + j)] += me[i][j];
+                }
+            }
+        }
+        let kept = kept_dofs();
+        let pick = |a: &nalgebra::DMatrix<f64>| a.select_rows(&kept).select_columns(&kept);
+        (pick(&k), pick(&m), wire)
+    }
+
+    const SPAN_ELEMENTS: usize = 120;
+
+    /// Pinned: the displacement of the first and the last node is held.
+    fn kept_dofs() -> Vec<usize> {
+        let n = SPAN_ELEMENTS;
+        (0..2 * (n + 1)).filter(|&d| d != 0 && d != 2 * n).collect()
+    }
+
+    struct Wire {
+        /// Line density, kg/m.
+        rho: f64,
+        /// Tension, N.
+        t: f64,
+        /// Bending stiffness, N m².
+        ei: f64,
+        length: f64,
+    }
+
+    /// The natural frequencies of a tensioned Euler–Bernoulli beam with pinned ends,
+    /// ω_n² = (nπ/L)²·T/ρ + (nπ/L)⁴·EI/ρ, against the assembled span's generalized eigenvalues
+    /// (M = LLᵀ, eigenvalues of L⁻¹KL⁻ᵀ), modes 1 to 20 (wavelengths 120 m down to 6 m).
+    #[test]
+    fn a_pinned_span_has_the_natural_frequencies_of_a_tensioned_beam() {
+        let (k, m, wire) = pinned_span();
+        let chol = nalgebra::Cholesky::new(m).expect("the consistent mass is positive definite");
+        let l_inv = chol
+            .l()
+            .try_inverse()
+            .expect("a Cholesky factor is invertible");
+        let a = &l_inv * k * l_inv.transpose();
+        let a = (&a + a.transpose()) * 0.5;
+        let mut omega2: Vec<f64> = a.symmetric_eigenvalues().iter().copied().collect();
+        omega2.sort_by(f64::total_cmp);
+        for n in 1..=20 {
+            let kn = n as f64 * std::f64::consts::PI / wire.length;
+            let exact = kn * kn * wire.t / wire.rho + kn.powi(4) * wire.ei / wire.rho;
+            let fe = omega2[n - 1];
+            let relative = (fe / exact).sqrt() - 1.0;
+            assert!(
+                relative.abs() < 1e-6,
+                "mode {n}: FE {:.6} Hz, closed form {:.6} Hz ({relative:+.2e})",
+                fe.sqrt() / (2.0 * std::f64::consts::PI),
+                exact.sqrt() / (2.0 * std::f64::consts::PI)
+            );
+        }
+    }
+
+    /// The static sag of the span under its own weight against the tensioned beam's closed
+    /// form: EI·w⁗ − T·w″ = −ρg with w = w″ = 0 at both ends gives, with k = √(T/EI),
+    /// w(x) = −(ρg/T)·[x(L−x)/2 + (cosh(k(x−L/2))/cosh(kL/2) − 1)/k²].
+    #[test]
+    fn a_pinned_span_sags_under_its_weight_as_a_tensioned_beam() {
+        let (k, _, wire) = pinned_span();
+        let n = SPAN_ELEMENTS;
+        let l = wire.length / n as f64;
+        let q = -wire.rho * 9.81;
+        let mut f = vec![0.0; 2 * (n + 1)];
+        for e in 0..n {
+            for (i, v) in uniform_load(q, l).iter().enumerate() {
+                f[2 * e + i] += v;
+            }
+        }
+        let f: Vec<f64> = kept_dofs().iter().map(|&d| f[d]).collect();
+        let w = k
+            .cholesky()
+            .expect("the tensioned span is positive definite once pinned")
+            .solve(&nalgebra::DVector::from_vec(f));
+        let kk = (wire.t / wire.ei).sqrt();
+        let half = wire.length / 2.0;
+        // cosh(a)/cosh(b) for b ≫ 1 without overflow.
+        let cosh_ratio = |a: f64, b: f64| {
+            ((a.abs() - b).exp() + (-a.abs() - b).exp()) / (1.0 + (-2.0 * b).exp())
+        };
+        let exact = |x: f64| {
+            q / wire.t
+                * (x * (wire.length - x) / 2.0
+                    + (cosh_ratio(kk * (x - half), kk * half) - 1.0) / (kk * kk))
+        };
+        // The closed form is the string's qL²/8T up to the bending term, EI/T of it.
+        let string = q * wire.length * wire.length / (8.0 * wire.t);
+        assert!(((exact(half) - string) / string).abs() < 1e-4);
+        // Node j's w is entry 2j − 1 (node 0's w is held: its θ is entry 0).
+        let mut worst = 0.0_f64;
+        for j in 1..n {
+            worst = worst.max((w[2 * j - 1] - exact(j as f64 * l)).abs());
+        }
+        assert!(
+            worst < 1e-6 * string.abs(),
+            "largest nodal error {worst:.3e} m against a mid-span sag of {string:.6} m"
+        );
+    }
 }
