@@ -422,32 +422,24 @@ fn the_recorded_gains_are_the_ones_replayed() {
     // The replay's own recording ran with the edited K1 (read back with the mcap crate).
     let replayed = fs::read(d.join("replayed.mcap")).unwrap();
     let original = fs::read(d.join("run.mcap")).unwrap();
-    let k1 = |bytes: &[u8]| {
-        let m = mcap::MessageStream::new(bytes)
-            .unwrap()
-            .map(Result::unwrap)
-            .find(|m| m.channel.topic == "/instantiate")
-            .unwrap();
-        let i: protocol::wire::pb::Instantiate = protocol::wire::decode(&m.data).unwrap();
-        protocol::wire::Instantiation::from_message(&i)
-            .unwrap()
-            .controller
-            .k[0]
-    };
+    let k1 = |bytes: &[u8]| recorded_instantiation(bytes).controller.k[0];
     assert_eq!(k1(&replayed), k1(&original) * 1.01);
 }
 
-/// The observer's integration as a recording's Instantiate says it.
-fn recorded_integration(bytes: &[u8]) -> protocol::ObserverIntegration {
+/// A recording's Instantiate, read with the mcap crate.
+fn recorded_instantiation(bytes: &[u8]) -> protocol::wire::Instantiation {
     let m = mcap::MessageStream::new(bytes)
         .unwrap()
         .map(Result::unwrap)
         .find(|m| m.channel.topic == "/instantiate")
         .unwrap();
     let i: protocol::wire::pb::Instantiate = protocol::wire::decode(&m.data).unwrap();
-    protocol::wire::Instantiation::from_message(&i)
-        .unwrap()
-        .observer_integration
+    protocol::wire::Instantiation::from_message(&i).unwrap()
+}
+
+/// The observer's integration as a recording's Instantiate says it.
+fn recorded_integration(bytes: &[u8]) -> protocol::ObserverIntegration {
+    recorded_instantiation(bytes).observer_integration
 }
 
 /// Recordings made before protocol 4 integrated the observer with RK4 substeps. One made so (the

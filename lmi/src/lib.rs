@@ -347,9 +347,10 @@ impl Problem {
 
     /// For a problem whose PSD blocks each couple to every variable, so that the KKT matrix is
     /// essentially dense: factor it with faer's supernodal LDLᵀ on one thread, with fewer
-    /// refinement steps, instead of QDLDL's scalar one. For the sampled-loop certificate that
-    /// is 1.4–1.6× faster (docs/decisions/001-sampled-certificate.md); the design LMIs are sparse
-    /// and stay on QDLDL.
+    /// refinement steps, instead of QDLDL's scalar one: a supernodal factor does the dense
+    /// work in blocks (measurements: docs/decisions/001-sampled-certificate.md). One thread:
+    /// more of them spin waiting for work on a 2-core machine. The design LMIs are sparse and
+    /// stay on QDLDL.
     pub fn dense_kkt(&mut self) {
         self.dense_kkt = true;
     }

@@ -49,14 +49,17 @@ pub fn of(s: &Scenario) -> Result<Box<dyn Fidelity>, crate::BuildError> {
         ContactModel::Unilateral => Contact::Unilateral,
     };
     Ok(match s.catenary.model {
-        CatenaryModel::TwoStiffness => Box::new(TwoStiffnessLine {
+        CatenaryModel::TwoStiffness => Box::new(LumpedLine {
+            label: "two-stiffness",
             span: s.catenary.span,
             contact,
+            map: None,
         }),
-        CatenaryModel::SpatialMap => Box::new(MapLine {
-            map: crate::build::spatial_map(s)?,
+        CatenaryModel::SpatialMap => Box::new(LumpedLine {
+            label: "spatial map",
             span: s.catenary.span,
             contact,
+            map: Some(crate::build::spatial_map(s)?),
         }),
         CatenaryModel::FiniteElement => Box::new(FeLine {
             params: crate::fe::params(s)?,
@@ -64,51 +67,22 @@ pub fn of(s: &Scenario) -> Result<Box<dyn Fidelity>, crate::BuildError> {
     })
 }
 
-struct TwoStiffnessLine {
-    span: Option<f64>,
-    contact: Contact,
-}
-
-impl Fidelity for TwoStiffnessLine {
-    fn label(&self) -> &'static str {
-        "two-stiffness"
-    }
-
-    fn contact(&self) -> Contact {
-        self.contact
-    }
-
-    fn span(&self) -> Option<f64> {
-        self.span
-    }
-
-    fn line(&self) -> Option<&CatenaryParams> {
-        None
-    }
-
-    fn layout(&self, from: f64, to: f64) -> LineLayout {
-        // Supports only: the model has no droppers.
-        let span = self.span.unwrap_or(0.0);
-        LineLayout {
-            supports: periodic(0.0, span, &[0.0], from - span, to + span),
-            droppers: Vec::new(),
-        }
-    }
-}
-
-struct MapLine {
-    map: SpatialMap,
+/// A lumped catenary: a stiffness under the head and nothing more (the two-stiffness model, or
+/// a spatial map).
+struct LumpedLine {
+    label: &'static str,
     /// `catenary.span`, when the scenario gives one (a map's own spans may vary).
     span: Option<f64>,
     contact: Contact,
+    map: Option<SpatialMap>,
 }
 
 /// How far beyond the route a map's layout reaches, m (about a span).
 const MAP_LAYOUT_MARGIN: f64 = 70.0;
 
-impl Fidelity for MapLine {
+impl Fidelity for LumpedLine {
     fn label(&self) -> &'static str {
-        "spatial map"
+        self.label
     }
 
     fn contact(&self) -> Contact {
@@ -126,7 +100,15 @@ impl Fidelity for MapLine {
     fn layout(&self, from: f64, to: f64) -> LineLayout {
         let (a, b) = (from - MAP_LAYOUT_MARGIN, to + MAP_LAYOUT_MARGIN);
         match &self.map {
-            SpatialMap::Structural(m) => {
+            // The two-stiffness model: supports only, a span beyond each end.
+            None => {
+                let span = self.span.unwrap_or(0.0);
+                LineLayout {
+                    supports: periodic(0.0, span, &[0.0], from - span, to + span),
+                    droppers: Vec::new(),
+                }
+            }
+            Some(SpatialMap::Structural(m)) => {
                 let mut droppers_in_period = Vec::new();
                 for (spec, start) in m.specs().iter().zip(m.supports()) {
                     droppers_in_period.extend(spec.droppers.iter().map(|d| start + d));
@@ -138,7 +120,7 @@ impl Fidelity for MapLine {
                 }
             }
             // A dense (CSV) map: its period, supports only.
-            SpatialMap::Dense(m) => LineLayout {
+            Some(SpatialMap::Dense(m)) => LineLayout {
                 supports: periodic(m.start(), m.period(), &[0.0], a, b),
                 droppers: Vec::new(),
             },

@@ -251,7 +251,13 @@ fn row(path: &Path, prepared: &Prepared) -> Result<CompareRow, OrchestratorError
         range,
         floor,
         typical_floor,
-    } = actuator_reach(path, s, &controlled.spectrum, &passive.spectrum)?;
+    } = actuator_reach(
+        path,
+        s,
+        fidelity.line().is_some(),
+        &controlled.spectrum,
+        &passive.spectrum,
+    )?;
     Ok(CompareRow {
         scenario: crate::scenario_name(path),
         fidelity: format!("{model}, {contact}"),
@@ -288,10 +294,10 @@ struct ActuatorReach {
 fn actuator_reach(
     path: &Path,
     s: &Scenario,
+    has_line: bool,
     controlled: &[f64],
     passive: &[f64],
 ) -> Result<ActuatorReach, OrchestratorError> {
-    let has_line = crate::fidelity(path, s)?.line().is_some();
     let gains = if has_line {
         Some(
             design::reach::on_fe(s).map_err(|source| OrchestratorError::Design {
