@@ -199,14 +199,26 @@ pub fn compare(
     paths: &[&Path],
     speeds: Option<&[f64]>,
 ) -> Result<Vec<CompareRow>, OrchestratorError> {
+    let loaded = paths
+        .iter()
+        .map(|path| Ok((path.to_path_buf(), Scenario::load(path)?)))
+        .collect::<Result<Vec<_>, OrchestratorError>>()?;
+    compare_loaded(&loaded, speeds)
+}
+
+/// [`compare`] of scenarios already loaded, each with the file it names in reports.
+pub fn compare_loaded(
+    scenarios: &[(std::path::PathBuf, Scenario)],
+    speeds: Option<&[f64]>,
+) -> Result<Vec<CompareRow>, OrchestratorError> {
     let mut rows = Vec::new();
-    for path in paths {
-        let scenario = Scenario::load(path)?;
+    for (path, scenario) in scenarios {
+        let path = path.as_path();
         let variants = match speeds {
-            None => vec![scenario],
+            None => vec![scenario.clone()],
             Some(speeds) => speeds
                 .iter()
-                .map(|&v| at_speed(&scenario, path, v))
+                .map(|&v| at_speed(scenario, path, v))
                 .collect::<Result<_, _>>()?,
         };
         for s in variants {
@@ -350,35 +362,80 @@ fn actuator_reach(
     })
 }
 
+/// One line of the comparison table: a scenario with one pantograph, the figures at full
+/// precision (the table rounds them; `pac_cosim.compare` returns these).
+#[derive(Debug, Clone, Serialize)]
+pub struct TableLine {
+    pub scenario: String,
+    pub fidelity: String,
+    pub speed: String,
+    pub pantograph: &'static str,
+    pub mean: f64,
+    pub std: f64,
+    pub std_20hz: f64,
+    pub mean_plus_3std: f64,
+    pub mean_minus_3std: f64,
+    pub max: f64,
+    pub min: f64,
+    pub contact_loss_percent: f64,
+    pub actuation_deviation_max: f64,
+    pub saturation_percent: Option<f64>,
+}
+
+/// The table's lines: each row controlled, then passive.
+pub fn table_lines(rows: &[CompareRow]) -> Vec<TableLine> {
+    rows.iter()
+        .flat_map(|r| {
+            [
+                ("controlled", &r.controlled, r.controlled_std_20hz),
+                ("passive", &r.passive, r.passive_std_20hz),
+            ]
+            .map(|(pantograph, m, std_20hz)| TableLine {
+                scenario: r.scenario.clone(),
+                fidelity: r.fidelity.clone(),
+                speed: r.speed.clone(),
+                pantograph,
+                mean: m.mean,
+                std: m.std,
+                std_20hz,
+                mean_plus_3std: m.mean_plus_3std,
+                mean_minus_3std: m.mean_minus_3std,
+                max: m.max,
+                min: m.min,
+                contact_loss_percent: m.contact_loss_percent,
+                actuation_deviation_max: m.actuation_deviation_max,
+                saturation_percent: m.saturation_percent,
+            })
+        })
+        .collect()
+}
+
 /// The rows as a Markdown table (what docs/MODELS.md shows).
 pub fn table(rows: &[CompareRow]) -> String {
     let mut s = String::from(
         "| scenario | catenary, contact | speed | pantograph | Fm (N) | σ (N) | σ 0–20 Hz (N) | Fm+3σ (N) | Fm−3σ (N) | max (N) | min (N) | contact loss (%) | max \\|u−Fs\\| (N) | saturated (%) |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for r in rows {
-        for (what, m, f) in [
-            ("controlled", &r.controlled, r.controlled_std_20hz),
-            ("passive", &r.passive, r.passive_std_20hz),
-        ] {
-            let saturated = m
-                .saturation_percent
-                .map_or("—".to_string(), |p| format!("{p:.2}"));
-            s.push_str(&format!(
-                "| {} | {} | {} | {what} | {:.2} | {:.2} | {f:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {saturated} |\n",
-                r.scenario,
-                r.fidelity,
-                r.speed,
-                m.mean,
-                m.std,
-                m.mean_plus_3std,
-                m.mean_minus_3std,
-                m.max,
-                m.min,
-                m.contact_loss_percent,
-                m.actuation_deviation_max,
-            ));
-        }
+    for l in table_lines(rows) {
+        let saturated = l
+            .saturation_percent
+            .map_or("—".to_string(), |p| format!("{p:.2}"));
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {saturated} |\n",
+            l.scenario,
+            l.fidelity,
+            l.speed,
+            l.pantograph,
+            l.mean,
+            l.std,
+            l.std_20hz,
+            l.mean_plus_3std,
+            l.mean_minus_3std,
+            l.max,
+            l.min,
+            l.contact_loss_percent,
+            l.actuation_deviation_max,
+        ));
     }
     s
 }

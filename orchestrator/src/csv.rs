@@ -15,6 +15,11 @@ use crate::OrchestratorError;
 
 pub const HEADER: &str = "t,s,k,y,u,z1,z2,z3,z4,zhat1,zhat2,zhat3,zhat4,w";
 
+/// The unit of each [`HEADER`] column (docs/MODELS.md, "Run summary").
+pub const UNITS: [&str; 14] = [
+    "s", "m", "N/m", "N", "N", "m", "m/s", "m", "m/s", "m", "m/s", "m", "m/s", "N s",
+];
+
 /// Writes samples to `path` via a temporary file in the same directory (None: directly).
 pub struct CsvWriter {
     path: PathBuf,
@@ -97,17 +102,17 @@ impl RunTable {
     pub fn from_samples(samples: &[Sample]) -> RunTable {
         RunTable {
             columns: HEADER.split(',').map(str::to_string).collect(),
-            rows: samples
-                .iter()
-                .map(|s| {
-                    let mut row = vec![s.t, s.s, s.k, s.y, s.u];
-                    row.extend(s.z);
-                    row.extend(s.zhat);
-                    row.push(s.w);
-                    row
-                })
-                .collect(),
+            rows: samples.iter().map(RunTable::row_of).collect(),
         }
+    }
+
+    /// One sample's row, in [`HEADER`]'s order.
+    pub fn row_of(s: &Sample) -> Vec<f64> {
+        let mut row = vec![s.t, s.s, s.k, s.y, s.u];
+        row.extend(s.z);
+        row.extend(s.zhat);
+        row.push(s.w);
+        row
     }
 
     pub fn read(path: &Path) -> Result<RunTable, OrchestratorError> {

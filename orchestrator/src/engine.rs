@@ -257,23 +257,30 @@ impl Engine {
     }
 
     /// Runs k = 0..=N, handing every sample to `on_sample`.
-    pub fn run(&mut self, on_sample: impl FnMut(&Sample)) -> Result<(), StepError> {
-        self.run_checkpointed(0, on_sample, |_, _| {})
+    pub fn run(&mut self, mut on_sample: impl FnMut(&Sample)) -> Result<(), StepError> {
+        self.run_checkpointed(
+            0,
+            |sample| {
+                on_sample(sample);
+                std::ops::ControlFlow::Continue(())
+            },
+            |_, _| {},
+        )
     }
 
     /// Runs from the first communication point to N; at every checkpoint of `every`
     /// (see [`protocol::wire::is_checkpoint`]) hands the step and the snapshots to `on_checkpoint`.
+    /// A sample answered with `Break` ends the run there (the units are still terminated).
     pub fn run_checkpointed(
         &mut self,
         every: u64,
-        mut on_sample: impl FnMut(&Sample),
+        mut on_sample: impl FnMut(&Sample) -> std::ops::ControlFlow<()>,
         mut on_checkpoint: impl FnMut(u64, States),
     ) -> Result<(), StepError> {
         let mut last_actuation = self.last_actuation;
         for k in self.start..=self.steps {
             let (sample, actuation) = self.communicate(k, last_actuation);
-            on_sample(&sample);
-            if k == self.steps {
+            if on_sample(&sample).is_break() || k == self.steps {
                 break;
             }
             if protocol::wire::is_checkpoint(every, k, self.steps) {

@@ -3,6 +3,7 @@
 //! run's do.
 
 use std::cell::RefCell;
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use protocol::wire::{self, Role};
@@ -50,7 +51,8 @@ pub fn run(
         )?;
     }
     let sink = RefCell::new(Sink {
-        rows: RowSink::new(scenario, &gains, csv, recorder, progress)?,
+        rows: RowSink::new(scenario, &gains, csv, recorder, progress)?
+            .keeping(plan.keep_rows.clone()),
         error: None,
     });
     engine.run_checkpointed(
@@ -58,8 +60,11 @@ pub fn run(
         |sample| {
             let mut guard = sink.borrow_mut();
             let s = &mut *guard;
+            if s.error.is_none() && plan.stopping() {
+                s.error = Some(OrchestratorError::Interrupted { step: sample.step });
+            }
             if s.error.is_some() {
-                return;
+                return ControlFlow::Break(());
             }
             let messages = match s.rows.recorder.as_mut() {
                 Some(r) => crate::recording::step_messages(sample, h)
@@ -68,6 +73,10 @@ pub fn run(
                 None => Ok(()),
             };
             s.error = messages.and_then(|()| s.rows.row(sample)).err();
+            match s.error {
+                Some(_) => ControlFlow::Break(()),
+                None => ControlFlow::Continue(()),
+            }
         },
         |k, states| {
             let mut guard = sink.borrow_mut();

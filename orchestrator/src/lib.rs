@@ -8,6 +8,7 @@ pub mod csv;
 pub mod distributed;
 pub mod engine;
 pub mod in_process;
+pub mod launch;
 pub mod plan;
 pub mod plot;
 pub mod progress;
@@ -19,6 +20,7 @@ pub mod rest;
 pub mod resume;
 pub mod sampled;
 pub mod scene;
+pub mod services;
 pub mod sink;
 pub mod socket_ring;
 pub mod spectrum;
@@ -49,6 +51,9 @@ pub enum OrchestratorError {
     },
     #[error("run failed: {0}")]
     Step(#[from] StepError),
+    /// The run was asked to stop ([`plan::Stop`]); what it had written is kept.
+    #[error("interrupted at step {step}")]
+    Interrupted { step: u64 },
     #[error("{}: cannot write: {source}", path.display())]
     Output {
         path: PathBuf,
@@ -158,6 +163,7 @@ impl OrchestratorError {
             OrchestratorError::Step(_)
             | OrchestratorError::Differs { .. }
             | OrchestratorError::Resolve { .. } => 1,
+            OrchestratorError::Interrupted { .. } => 130,
             OrchestratorError::Runtime(e) => runtime::exit_code(e),
             OrchestratorError::SweepPoint { source, .. } => source.exit_code(),
             _ => 2,

@@ -2,6 +2,8 @@
 //! engine and the distributed drive follow, and the checkpoint messages they record.
 
 use std::num::NonZeroU64;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
 
 use protocol::wire::{self, keys, pb, Instantiation, ResumePoint, Role};
 use runtime::{Link, RuntimeError};
@@ -16,12 +18,62 @@ pub struct Start {
     pub states: States,
 }
 
+/// A request to stop a run, shared with whoever may ask (a Python caller's Ctrl-C): the run
+/// ends at the next step with [`crate::OrchestratorError::Interrupted`], its rows and messages
+/// so far recorded.
+#[derive(Debug, Clone, Default)]
+pub struct Stop(Arc<AtomicBool>);
+
+impl Stop {
+    /// Asks the run to stop.
+    pub fn request(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    pub fn requested(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+impl PartialEq for Stop {
+    /// The same request (not the same state): two plans are alike when one stop stops both.
+    fn eq(&self, other: &Stop) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+/// Where a run hands its table (the CSV's rows, [`crate::csv::RunTable`]) when it completes,
+/// for a caller that wants the numbers in memory (`pac_cosim.run`).
+#[derive(Debug, Clone, Default)]
+pub struct KeptRows(Arc<Mutex<Vec<Vec<f64>>>>);
+
+impl KeptRows {
+    /// The rows handed over (empty before the run completes).
+    pub fn take(&self) -> Vec<Vec<f64>> {
+        std::mem::take(&mut *self.0.lock().unwrap_or_else(PoisonError::into_inner))
+    }
+
+    pub(crate) fn hand_over(&self, rows: Vec<Vec<f64>>) {
+        *self.0.lock().unwrap_or_else(PoisonError::into_inner) = rows;
+    }
+}
+
+impl PartialEq for KeptRows {
+    fn eq(&self, other: &KeptRows) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
 /// How a run checkpoints and where it starts; the default is a plain run.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Plan {
     /// Checkpoint every this many steps (0: never).
     pub checkpoint_every: u64,
     pub resume: Option<Start>,
+    /// Where a stop may be asked for (None: the run goes to its end).
+    pub stop: Option<Stop>,
+    /// Where the run's table goes when it completes (None: only to the CSV, if asked).
+    pub keep_rows: Option<KeptRows>,
 }
 
 impl Plan {
@@ -30,7 +82,14 @@ impl Plan {
         Plan {
             checkpoint_every: n.map_or(0, NonZeroU64::get),
             resume: None,
+            stop: None,
+            keep_rows: None,
         }
+    }
+
+    /// Whether a stop was asked for.
+    pub fn stopping(&self) -> bool {
+        self.stop.as_ref().is_some_and(Stop::requested)
     }
 
     pub fn start_step(&self) -> u64 {

@@ -143,6 +143,8 @@ pub fn resume(
     let plan = Plan {
         checkpoint_every: every,
         resume: Some(start),
+        stop: None,
+        keep_rows: None,
     };
     let distributed = !options.in_process && recording.mode.as_deref() != Some("in-process");
     let mode = if distributed {

@@ -22,6 +22,8 @@ pub struct RowSink<'r, P: FnMut(u64)> {
     writer: Option<CsvWriter>,
     summary: SummaryBuilder,
     progress: P,
+    /// The rows kept for [`crate::plan::Plan::keep_rows`], handed over by `finish`.
+    kept: Option<(crate::plan::KeptRows, Vec<Vec<f64>>)>,
 }
 
 impl<'r, P: FnMut(u64)> RowSink<'r, P> {
@@ -39,7 +41,14 @@ impl<'r, P: FnMut(u64)> RowSink<'r, P> {
             summary: SummaryBuilder::new(scenario)
                 .with_design_bounds(gains.polytope.k_min, gains.polytope.k_max),
             progress,
+            kept: None,
         })
+    }
+
+    /// Also keeps the rows, for `keep` when the run completes.
+    pub fn keeping(mut self, keep: Option<crate::plan::KeptRows>) -> Self {
+        self.kept = keep.map(|k| (k, Vec::new()));
+        self
     }
 
     /// Row k into the summary, the CSV and the recording's scene; the progress every
@@ -52,6 +61,9 @@ impl<'r, P: FnMut(u64)> RowSink<'r, P> {
         if let Some(r) = self.recorder.as_mut() {
             r.scene(sample)?;
         }
+        if let Some((_, rows)) = self.kept.as_mut() {
+            rows.push(crate::csv::RunTable::row_of(sample));
+        }
         if sample.step.is_multiple_of(PROGRESS_EVERY) {
             (self.progress)(sample.step);
         }
@@ -62,6 +74,9 @@ impl<'r, P: FnMut(u64)> RowSink<'r, P> {
     pub fn finish(self) -> Result<Summary, OrchestratorError> {
         if let Some(w) = self.writer {
             w.finish()?;
+        }
+        if let Some((keep, rows)) = self.kept {
+            keep.hand_over(rows);
         }
         Ok(self.summary.finish())
     }

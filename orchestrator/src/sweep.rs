@@ -118,6 +118,25 @@ pub fn run_cases(
     jobs: usize,
     args: &ZenohArgs,
 ) -> Vec<Result<SweepRow, OrchestratorError>> {
+    run_cases_watched(cases, jobs, args, &Watched::default())
+}
+
+/// What a caller of [`run_cases_watched`] sees while the sweep runs, and how it stops it.
+#[derive(Debug, Default)]
+pub struct Watched {
+    /// Cases finished so far.
+    pub finished: std::sync::atomic::AtomicUsize,
+    /// Asked for: the runs under way stop at their next step, and no other case starts.
+    pub stop: crate::plan::Stop,
+}
+
+/// [`run_cases`], counting the cases finished into `watched` and stopping when it asks.
+pub fn run_cases_watched(
+    cases: &[Prepared],
+    jobs: usize,
+    args: &ZenohArgs,
+    watched: &Watched,
+) -> Vec<Result<SweepRow, OrchestratorError>> {
     // One session for every run of the sweep: a run of its own session pays for opening it,
     // for the services' gossip to find it before its Instantiate gets through, and for closing
     // it, next to runs of a few hundred ms (docs/decisions/010-zenoh-runtime-threads.md).
@@ -157,6 +176,9 @@ pub fn run_cases(
                 };
                 let endpoints = job.as_ref().map(|(_, e)| e.clone()).unwrap_or_default();
                 while let Some(i) = queue.lock().ok().and_then(|mut q| q.pop()) {
+                    if watched.stop.requested() {
+                        break;
+                    }
                     let case = &cases[i];
                     let run = format!("sweep-{stamp}-{i}");
                     // The run's link is on the sweep's sessions, so nothing here opens one.
@@ -171,22 +193,30 @@ pub fn run_cases(
                         case.scenario.observer.gamma,
                     );
                     let participants = Participants::Services(a, Some(sessions.clone()));
-                    let outcome = distributed::run(case, &participants, None, None, |_| {})
-                        .map(|r| SweepRow {
-                            speed_kmh,
-                            gamma,
-                            summary: r.summary,
-                            steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
-                        })
-                        .map_err(|source| OrchestratorError::SweepPoint {
-                            speed_kmh,
-                            gamma,
-                            run,
-                            source: Box::new(source),
-                        });
+                    let plan = crate::plan::Plan {
+                        stop: Some(watched.stop.clone()),
+                        ..crate::plan::Plan::default()
+                    };
+                    let outcome =
+                        distributed::run_planned(case, &participants, &plan, None, None, |_| {})
+                            .map(|r| SweepRow {
+                                speed_kmh,
+                                gamma,
+                                summary: r.summary,
+                                steps_per_s: case.scenario.steps() as f64 / r.stepping_seconds,
+                            })
+                            .map_err(|source| OrchestratorError::SweepPoint {
+                                speed_kmh,
+                                gamma,
+                                run,
+                                source: Box::new(source),
+                            });
                     if let Ok(mut r) = results.lock() {
                         r[i] = Some(outcome);
                     }
+                    watched
+                        .finished
+                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 }
                 if let Some((job, _)) = job {
                     runtime::close_session(job);
@@ -204,6 +234,9 @@ pub fn run_cases(
         .zip(cases)
         .map(|(r, case)| {
             r.unwrap_or_else(|| {
+                if watched.stop.requested() {
+                    return Err(OrchestratorError::Interrupted { step: 0 });
+                }
                 Err(OrchestratorError::Csv {
                     path: case.path.clone(),
                     line: 0,

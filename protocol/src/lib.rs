@@ -19,7 +19,7 @@ use std::path::PathBuf;
 pub use actuator::Actuator;
 pub use gains::{ControllerGains, ObserverGains, ObserverIntegration, Resonator, Resonators};
 pub use lifecycle::{CoSimulation, Snapshot};
-pub use scenario::Scenario;
+pub use scenario::{with_overrides, Scenario};
 
 /// Errors of reading or validating a scenario file.
 #[derive(Debug, thiserror::Error)]

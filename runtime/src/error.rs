@@ -46,6 +46,9 @@ pub enum RuntimeError {
     },
     #[error("{role} refused to run: {reason}")]
     Refused { role: Role, reason: String },
+    /// The orchestrator was asked to stop the run (its caller's Ctrl-C).
+    #[error("interrupted at step {step}")]
+    Interrupted { step: u64 },
     #[error("run terminated by the orchestrator: {reason}")]
     Terminated { reason: String },
     #[error("{role} failed at step {step}: {message}")]

@@ -211,6 +211,8 @@ pub fn exit_code(e: &RuntimeError) -> u8 {
         | RuntimeError::Keys { .. }
         | RuntimeError::Output(_)
         | RuntimeError::Wire(_) => 2,
+        // As a shell reports a process ended by SIGINT.
+        RuntimeError::Interrupted { .. } => 130,
         _ => 1,
     }
 }

@@ -2,6 +2,7 @@
 //! plant, observer and controller run as separate processes on loopback over Zenoh.
 
 use super::prelude::*;
+use orchestrator::launch;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -88,31 +89,33 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
     }
     let fault = fault_of(kill_participant.as_deref(), stall_participant.as_deref());
     let watch = orchestrator::progress::Watch::new(quiet);
-    watch.stage("the controller and observer LMIs");
-    let prepared = orchestrator::prepare(&scenario)?;
-    let certificate = orchestrator::sampled::require(&prepared, uncertified, &watch)?;
-    watch.stage("the finite-element loop at rest");
-    let at_rest = orchestrator::rest::require(&prepared, uncertified)?;
-    watch.done();
+    let loaded = protocol::Scenario::load(&scenario)?;
+    let checked = launch::check(&scenario, loaded, uncertified, &watch)?;
     drop(watch);
-    let mode = if in_process {
-        "in-process"
+    let launch::Checked {
+        prepared,
+        certificate,
+        at_rest,
+    } = checked;
+    let placement = if in_process {
+        launch::Placement::InProcess
+    } else if remote {
+        launch::Placement::Distributed(distributed::Participants::Remote(zenoh.clone()))
     } else {
-        "distributed"
+        launch::Placement::Distributed(distributed::Participants::Local {
+            bin_dir: distributed::default_bin_dir(),
+            timeout: zenoh.timeout,
+            step_timeout: zenoh.step_timeout,
+            low_latency: zenoh.low_latency,
+            fault,
+            cpu,
+        })
     };
     let mut recorder = if no_record {
         None
     } else {
         let path = record.unwrap_or_else(|| orchestrator::recording::default_path(&scenario));
-        Some(orchestrator::recording::Recorder::create(
-            &path,
-            &orchestrator::recording::RecordingInfo {
-                scenario_file: &scenario,
-                scenario: &prepared.scenario,
-                design_json: prepared.design_json.clone(),
-                mode,
-            },
-        )?)
+        Some(launch::recorder(&path, &scenario, &prepared, &placement)?)
     };
     let bar = progress_bar(prepared.scenario.steps(), quiet);
     // --kill-self-at-step (hidden, shared with the participants): this process dies.
@@ -128,37 +131,14 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         }
     };
     let plan = orchestrator::plan::Plan::every(checkpoint_every);
-    let (summary, mode) = if in_process {
-        let summary = orchestrator::in_process::run(
-            &prepared,
-            &plan,
-            csv.as_deref(),
-            recorder.as_mut(),
-            progress,
-        )?;
-        (summary, "in-process".to_string())
-    } else {
-        let participants = if remote {
-            distributed::Participants::Remote(zenoh)
-        } else {
-            distributed::Participants::Local {
-                bin_dir: distributed::default_bin_dir(),
-                timeout: zenoh.timeout,
-                step_timeout: zenoh.step_timeout,
-                low_latency: zenoh.low_latency,
-                fault,
-                cpu,
-            }
-        };
-        run_distributed(
-            &prepared,
-            &participants,
-            &plan,
-            csv.as_deref(),
-            recorder.as_mut(),
-            progress,
-        )?
-    };
+    let (summary, mode) = launch::run(
+        &prepared,
+        &placement,
+        &plan,
+        csv.as_deref(),
+        recorder.as_mut(),
+        progress,
+    )?;
     bar.finish_and_clear();
     let recorded = recorder.map(|r| r.finish()).transpose()?;
     write_json(summary_json.as_deref(), &summary)?;
@@ -185,40 +165,6 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         draw_figures(csv, prepared.scenario.controller.target_force, dir, quiet)?;
     }
     Ok(())
-}
-
-/// A distributed run; its summary and how it ran ("distributed (plant on HOST, …)"), the
-/// participants' hosts also in the recording.
-fn run_distributed(
-    prepared: &orchestrator::Prepared,
-    participants: &distributed::Participants,
-    plan: &orchestrator::plan::Plan,
-    csv: Option<&Path>,
-    mut recorder: Option<&mut orchestrator::recording::Recorder>,
-    progress: impl FnMut(u64),
-) -> Result<(orchestrator::Summary, String), OrchestratorError> {
-    let run = distributed::run_planned(
-        prepared,
-        participants,
-        plan,
-        csv,
-        recorder.as_deref_mut(),
-        progress,
-    )?;
-    if let Some(r) = recorder {
-        let hosts: Vec<(String, String)> = run
-            .hosts
-            .iter()
-            .map(|(role, host)| (role.name().to_string(), host.clone()))
-            .collect();
-        r.hosts(&hosts)?;
-    }
-    let hosts: Vec<String> = run
-        .hosts
-        .iter()
-        .map(|(role, host)| format!("{} on {host}", role.name()))
-        .collect();
-    Ok((run.summary, format!("distributed ({})", hosts.join(", "))))
 }
 
 /// The hidden fault-injection options as the participant's extra arguments.

@@ -321,6 +321,9 @@ fn collect<P: FnMut(u64)>(
     let mut failed: Option<RuntimeError> = None;
     let mut last_complete = Instant::now();
     for k in plan.start_step()..=n {
+        if plan.stopping() {
+            return Err(RuntimeError::Interrupted { step: k });
+        }
         let sample = step_sample(link, subscribed, k, h, &mut failed, &mut sink.recorder)
             .map_err(|e| noticed(e, last_complete))?;
         if wire::is_checkpoint(every, k, n) {

@@ -288,7 +288,8 @@ pub fn run_planned(
 ) -> Result<DistributedRun, OrchestratorError> {
     let scenario = &prepared.scenario;
     let gains = prepared.gains;
-    let mut sink = RowSink::new(scenario, &gains, csv, recorder, progress)?;
+    let mut sink =
+        RowSink::new(scenario, &gains, csv, recorder, progress)?.keeping(plan.keep_rows.clone());
 
     // The orchestrator's session is up (and its port bound) before any child starts.
     let services = matches!(participants, Participants::Services(..));
@@ -380,7 +381,12 @@ pub fn run_planned(
                 children.abort(failed_role(&e), LAST_WORDS);
             }
             link.close_within(Duration::from_millis(250));
-            Err(OrchestratorError::Runtime(e))
+            Err(match e {
+                runtime::RuntimeError::Interrupted { step } => {
+                    OrchestratorError::Interrupted { step }
+                }
+                e => OrchestratorError::Runtime(e),
+            })
         }
     }
 }

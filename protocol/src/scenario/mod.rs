@@ -374,7 +374,13 @@ impl Scenario {
             file: path.to_path_buf(),
             source,
         })?;
-        let mut scenario = Scenario::from_toml_str(&text, path)?;
+        Scenario::from_toml_in(&text, path)
+    }
+
+    /// Parses and validates scenario text as if read from `path`: the map and FE files it
+    /// names are read relative to `path`'s directory.
+    pub fn from_toml_in(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let mut scenario = Scenario::from_toml_str(text, path)?;
         if let (Some(map), None) = (&scenario.catenary.map, &scenario.catenary.map_data) {
             let file = scenario.map_path(path).unwrap_or_else(|| map.into());
             let data = std::fs::read_to_string(&file).map_err(|e| ScenarioError::Invalid {
@@ -485,4 +491,53 @@ impl Scenario {
     pub fn nominal_stiffness(&self, k_min: f64, k_max: f64) -> f64 {
         self.catenary.k0.unwrap_or(0.5 * (k_min + k_max))
     }
+}
+
+/// Scenario text with dotted-key overrides applied (`observer.gamma` = 10, a table for a whole
+/// section, `None` to remove a key): the text to parse and validate as the file's own.
+pub fn with_overrides(
+    text: &str,
+    file: &Path,
+    overrides: &[(String, Option<toml::Value>)],
+) -> Result<String, ScenarioError> {
+    let mut root: toml::Table = toml::from_str(text).map_err(|e| parse_error(text, file, &e))?;
+    for (key, value) in overrides {
+        let invalid = |message: String| ScenarioError::Invalid {
+            file: file.to_path_buf(),
+            key: key.clone(),
+            message,
+        };
+        let parts: Vec<&str> = key.split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            return Err(invalid("not a dotted key (`section.key`)".into()));
+        }
+        let (last, sections) = parts
+            .split_last()
+            .ok_or_else(|| invalid("empty key".into()))?;
+        let mut table = &mut root;
+        for (i, part) in sections.iter().enumerate() {
+            let entry = table
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = entry.as_table_mut().ok_or_else(|| {
+                invalid(format!(
+                    "`{}` is a value, not a section",
+                    parts[..=i].join(".")
+                ))
+            })?;
+        }
+        match value {
+            Some(v) => {
+                table.insert(last.to_string(), v.clone());
+            }
+            None => {
+                table.remove(*last);
+            }
+        }
+    }
+    toml::to_string(&root).map_err(|e| ScenarioError::Invalid {
+        file: file.to_path_buf(),
+        key: String::new(),
+        message: format!("cannot write the overridden scenario: {e}"),
+    })
 }
