@@ -47,7 +47,8 @@ pub fn check(
     })
 }
 
-/// Where a run's participants run.
+/// Where a run's participants run (one per run: its size does not matter).
+#[allow(clippy::large_enum_variant)]
 pub enum Placement {
     InProcess,
     Distributed(Participants),

@@ -186,7 +186,7 @@ def run(
         table=_table(r["columns"], 0),
         summary=json.loads(r["summary_json"]),
         mode=r["mode"],
-        recording=r["recording"],
+        recording=_path(r["recording"]),
         certificate=r["certificate"],
         at_rest=r["at_rest"],
         solve_ms=r["solve_ms"],
@@ -216,12 +216,14 @@ def sweep(
     gammas: Optional[Sequence[float]] = None,
     jobs: int = 2,
     connect: Optional[Sequence[str]] = None,
+    timeout: Optional[float] = None,
     progress: Progress = None,
 ) -> pd.DataFrame:
     """Every speed (km/h) × observer gamma, each with its own design, run distributed, at
     most ``jobs`` at a time: ``orchestrator sweep``. The runs go to the participant services
     at ``connect`` (Zenoh endpoints); without it, the three services are started on loopback
-    for the sweep and stopped after it. One row per grid point, speed-major: the columns of
+    for the sweep and stopped after it. ``timeout`` (s, default 30) bounds each run's wait for a
+    peer, as the CLI's ``--timeout``. One row per grid point, speed-major: the columns of
     the CLI's table (``speed_kmh``, ``gamma``, ``mean``, ``std``, ``max``, ``min``,
     ``contact_loss_percent``, ``steps_per_s``) and the rest of each run's summary.
     """
@@ -234,6 +236,7 @@ def sweep(
                 None if gammas is None else [float(g) for g in gammas],
                 jobs,
                 None if connect is None else list(connect),
+                timeout,
                 report,
             )
         )

@@ -35,10 +35,11 @@ pub fn compare(
 
 /// `orchestrator sweep`: every speed × gamma of the grid, each with its own design, run
 /// distributed, at most `jobs` at a time, against the participant services at `connect`
-/// (started here on loopback when None). `progress(done, cases)` as cases finish. Returns the
-/// rows as JSON.
+/// (started here on loopback when None), each waiting at most `timeout` s for a peer (the
+/// CLI's `--timeout`). `progress(done, cases)` as cases finish. Returns the rows as JSON.
 #[pyfunction]
-#[pyo3(signature = (scenario, speeds, gammas = None, jobs = 2, connect = None, progress = None))]
+#[pyo3(signature = (scenario, speeds, gammas = None, jobs = 2, connect = None, timeout = None, progress = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn sweep(
     py: Python<'_>,
     scenario: &Scenario,
@@ -46,8 +47,19 @@ pub fn sweep(
     gammas: Option<Vec<f64>>,
     jobs: usize,
     connect: Option<Vec<String>>,
+    timeout: Option<f64>,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<String> {
+    let defaults = runtime::ZenohArgs::default();
+    let timeout = match timeout {
+        Some(t) if t.is_finite() && t > 0.0 => t,
+        Some(t) => {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "timeout = {t}: allowed is a positive number of seconds"
+            )))
+        }
+        None => defaults.timeout,
+    };
     let (path, loaded) = (scenario.path().to_path_buf(), scenario.scenario.clone());
     let cases = py
         .detach(|| -> Result<_, OrchestratorError> {
@@ -71,7 +83,8 @@ pub fn sweep(
     };
     let args = runtime::ZenohArgs {
         connect,
-        ..runtime::ZenohArgs::default()
+        timeout,
+        ..defaults
     };
     let watched = orchestrator::sweep::Watched::default();
     let total = cases.len() as u64;
