@@ -162,3 +162,42 @@ fn the_readme_quick_start_runs_as_written() {
         stopped.stderr
     );
 }
+
+/// The README's Python example, run as written by the package `scripts/install-deps` installed
+/// into the project's environment, in a fresh directory that has the repository's scenarios.
+#[test]
+fn the_readme_python_example_runs_with_the_installed_package() {
+    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
+    let start = readme
+        .find("## From Python")
+        .expect("README.md has no From Python");
+    let code = readme[start..]
+        .split("```python\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("a python block after From Python");
+    let dir = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink(repo().join("scenarios"), dir.path().join("scenarios")).unwrap();
+    fs::create_dir(dir.path().join("recordings")).unwrap();
+    let script = format!("{code}\nprint(len(table), summary['std'])\n");
+    let out = std::process::Command::new(python())
+        .args(["-c", &script])
+        .current_dir(dir.path())
+        // The installed package, not a build on the path.
+        .env_remove("PYTHONPATH")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let rows: usize = stdout
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert_eq!(rows, 5001, "rows k = 0..5000");
+    assert!(dir.path().join("recordings/gamma10.mcap").exists());
+}

@@ -3,9 +3,10 @@ rounds on one machine: the median wall time of each and their ratio.
 
     target/py/bin/python python/bench/run_vs_cli.py [SCENARIO ...] [--rounds N]
 
-Three timings per scenario and round:
+Four timings per scenario and round:
   cli      `orchestrator run SCENARIO --in-process --no-record --quiet`, the whole process;
   python   `pac_cosim.run(Scenario.load(SCENARIO))` in this interpreter (what a notebook pays);
+  native   the same run through `pac_cosim._native.run`, without making the DataFrame;
   fresh    a new interpreter that imports pac_cosim and makes that call (process for process).
 The machine's state is printed first: a socketpair ping-pong between two processes for 1 s
 (round trips/s; this project's notes call ~60-80 k fast and ~13-15 k loaded).
@@ -66,17 +67,21 @@ def main():
             [str(orchestrator), "run", path, "--in-process", "--no-record", "--quiet"], check=True
         )
         python = lambda: pc.run(pc.Scenario.load(path), progress=False)
+        native = lambda: pc._native.run(pc.Scenario.load(path), "in-process")
         fresh = lambda: subprocess.run([sys.executable, "-c", fresh_code, path], check=True)
         python()  # the first call pays for loading the FE line cache and page faults
-        times = {"cli": [], "python": [], "fresh": []}
+        times = {"cli": [], "python": [], "native": [], "fresh": []}
         for _ in range(args.rounds):
-            for what, f in (("cli", cli), ("python", python), ("fresh", fresh)):
+            for what, f in (("cli", cli), ("python", python), ("native", native), ("fresh", fresh)):
                 times[what].append(timed(f))
         med = {k: statistics.median(v) for k, v in times.items()}
         print(f"{name}: median of {args.rounds} rounds (min-max)")
         for k, v in times.items():
             print(f"  {k:<7} {med[k]:.3f} s ({min(v):.3f}-{max(v):.3f})")
-        print(f"  python / cli = {med['python'] / med['cli']:.3f}, fresh / cli = {med['fresh'] / med['cli']:.3f}")
+        print(
+            f"  python / cli = {med['python'] / med['cli']:.3f}, python / native = "
+            f"{med['python'] / med['native']:.3f}, fresh / cli = {med['fresh'] / med['cli']:.3f}"
+        )
     print(f"machine: ping-pong {ping_pong():,.0f} round trips/s after")
 
 

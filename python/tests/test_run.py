@@ -157,7 +157,8 @@ def test_the_interpreter_is_released_while_a_run_steps():
     assert len(ticks) > 100 and gaps.max() < 0.5, (len(ticks), gaps.max())
 
 
-def test_a_failing_progress_callback_stops_the_run_and_closes_its_recording(tmp_path):
+@pytest.mark.parametrize("mode", ["in-process", "distributed"])
+def test_a_failing_progress_callback_stops_the_run_and_closes_its_recording(tmp_path, mode):
     scenario = pc.Scenario.load(PAPER).with_({"simulation.duration": 2000.0})
 
     def fail(done, total):
@@ -165,9 +166,9 @@ def test_a_failing_progress_callback_stops_the_run_and_closes_its_recording(tmp_
             raise RuntimeError("stop here")
 
     with pytest.raises(RuntimeError, match="stop here"):
-        pc.run(scenario, record=tmp_path / "cut.mcap", csv=tmp_path / "cut.csv", progress=fail)
+        pc.run(scenario, mode, record=tmp_path / "cut.mcap", csv=tmp_path / "cut.csv", progress=fail)
     table, meta = pc.read_recording(tmp_path / "cut.mcap")
-    assert meta["complete"] is True
+    assert meta["complete"] is True and meta["mode"] == mode
     assert 0 < len(table) < scenario.steps
     assert not (tmp_path / "cut.csv").exists()  # the CSV is written whole or not at all
 

@@ -182,3 +182,41 @@ fn a_scenario_at_another_speed_covers_the_same_stretch_of_line() {
     assert_eq!(e.exit_code(), 2);
     assert!(crate::compare::at_speed(&paper, &pp, 0.0).is_err());
 }
+
+#[test]
+fn a_stop_ends_an_in_process_run_at_its_next_step_and_kept_rows_come_only_from_a_whole_run() {
+    let s = paper();
+    let prepared = crate::Prepared::solved(
+        Path::new("paper.toml"),
+        s.clone(),
+        design::design(&s).unwrap(),
+    );
+    let stop = crate::plan::Stop::default();
+    let kept = crate::plan::KeptRows::default();
+    let plan = crate::plan::Plan {
+        stop: Some(stop.clone()),
+        keep_rows: Some(kept.clone()),
+        ..crate::plan::Plan::default()
+    };
+    // Asked for when the progress first reports past step 0 (step 1024).
+    let outcome = crate::in_process::run(&prepared, &plan, None, None, |k| {
+        if k > 0 {
+            stop.request();
+        }
+    });
+    match outcome {
+        Err(crate::OrchestratorError::Interrupted { step }) => assert_eq!(step, 1025),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    assert!(kept.take().is_empty());
+    // Unasked, the run completes and hands over its N + 1 rows, the CSV's.
+    let plan = crate::plan::Plan {
+        stop: Some(crate::plan::Stop::default()),
+        keep_rows: Some(kept.clone()),
+        ..crate::plan::Plan::default()
+    };
+    crate::in_process::run(&prepared, &plan, None, None, |_| {}).unwrap();
+    let rows = kept.take();
+    let (_, samples) = run(&s);
+    assert_eq!(rows, crate::csv::RunTable::from_samples(&samples).rows);
+}

@@ -358,3 +358,32 @@ fn span_harmonics_and_effort_weight_are_checked_and_named() {
         w
     );
 }
+
+#[test]
+fn dotted_overrides_edit_the_text_and_are_validated_as_a_file() {
+    let text = include_str!("../../../scenarios/paper.toml");
+    let file = Path::new("paper.toml");
+    let set = |key: &str, value: Option<toml::Value>| vec![(key.to_string(), value)];
+    let edited = crate::with_overrides(text, file, &set("observer.gamma", Some(10.into())))
+        .expect("an override of a known key");
+    let s = Scenario::from_toml_str(&edited, file).expect("valid");
+    assert_eq!(s.observer.gamma, 10.0);
+    let same = Scenario::from_toml_str(&text.replacen("gamma = 20.0", "gamma = 10.0", 1), file)
+        .expect("valid");
+    assert_eq!(s, same);
+    // Out of range: the validator's own refusal, naming the key.
+    let edited =
+        crate::with_overrides(text, file, &set("observer.gamma", Some((-2.0).into()))).unwrap();
+    let e = Scenario::from_toml_str(&edited, file).unwrap_err();
+    assert!(e.to_string().contains("observer.gamma"), "{e}");
+    // Through a value: refused by name, before any parsing of the result.
+    let e =
+        crate::with_overrides(text, file, &set("observer.gamma.x", Some(1.into()))).unwrap_err();
+    assert!(e.to_string().contains("`observer.gamma` is a value"), "{e}");
+    let e = crate::with_overrides(text, file, &set("observer..gamma", Some(1.into()))).unwrap_err();
+    assert!(e.to_string().contains("dotted"), "{e}");
+    // None removes a key: a required one is then missing.
+    let edited = crate::with_overrides(text, file, &set("observer.gamma", None)).unwrap();
+    let e = Scenario::from_toml_str(&edited, file).unwrap_err();
+    assert!(e.to_string().contains("gamma"), "{e}");
+}
