@@ -29,6 +29,23 @@ fn the_python_package_tests_pass() {
     );
     let built = deps_dir().join("lib_native.so");
     assert!(built.exists(), "{}: not built", built.display());
+    // rustc writes the cdylib and the rlib in one invocation. A cdylib much newer than the rlib
+    // was written by another build (maturin writes the same path), not by this one.
+    let modified = |p: &Path| {
+        std::fs::metadata(p)
+            .and_then(|m| m.modified())
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    };
+    let rlib = deps_dir().join("lib_native.rlib");
+    let written_after = modified(&built)
+        .duration_since(modified(&rlib))
+        .unwrap_or_default();
+    assert!(
+        written_after < Duration::from_secs(60),
+        "{} was written {written_after:?} after this build's {}: another build (maturin?) replaced it; delete it and run the test again",
+        built.display(),
+        rlib.display()
+    );
     let root = tempfile::tempdir().expect("a temporary directory");
     let package = root.path().join("pac_cosim");
     std::fs::create_dir(&package).expect("the package directory");
