@@ -204,6 +204,55 @@ fn validate_en50318_prints_the_eight_figures_at_300_kmh() {
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
 }
 
+#[test]
+fn validate_en50318_across_speeds_gives_each_speeds_figures_and_draws_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(
+        dir.path(),
+        &[
+            "validate", "en50318", "--speeds", "250,275", "--plot", "s.png",
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let sigma = |line: &str| line.split('|').nth(3).map(|c| c.trim().to_string());
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| 2")).collect();
+    assert_eq!(rows.len(), 2, "{stdout}");
+    assert!(
+        rows[0].starts_with("| 250 |") && rows[0].ends_with("| 2 of 8 |"),
+        "{}",
+        rows[0]
+    );
+    assert!(
+        rows[1].starts_with("| 275 |") && rows[1].ends_with("| – |"),
+        "{}",
+        rows[1]
+    );
+    // The same run as the single-speed table's.
+    let single = run(dir.path(), &["validate", "en50318", "--speed", "250"]);
+    let single = String::from_utf8_lossy(&single.stdout).to_string();
+    let row = single
+        .lines()
+        .find(|l| l.starts_with("| Standard deviation σ (N) |"))
+        .unwrap_or_else(|| panic!("{single}"));
+    assert_eq!(
+        row.split('|').nth(2).map(|c| c.trim().to_string()),
+        sigma(rows[0])
+    );
+    let png = std::fs::read(dir.path().join("s.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"), "not a PNG");
+    let bad = run(
+        dir.path(),
+        &["validate", "en50318", "--speeds", "250:200:5"],
+    );
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    let both = run(
+        dir.path(),
+        &["validate", "en50318", "--speed", "250", "--speeds", "250"],
+    );
+    assert_eq!(both.status.code(), Some(2), "{}", text(&both));
+}
+
 /// Issue 12's comparison, measured by `orchestrator compare`: the catenary-aware design on the
 /// FE line at 300 km/h against the passive pantograph through the same actuator, and the same
 /// method on the paper's lumped plant. Bounds: what the design is accepted on (docs/MODELS.md table:

@@ -246,3 +246,95 @@ fn draw_comparison(
         .legend(legend_line(BLACK));
     finish(&mut chart, &root)
 }
+
+/// `orchestrator validate en50318 --speeds … --plot FILE`: σ of the reference model's contact
+/// force against the speed, with the standard's range of it where it gives one (250 and
+/// 300 km/h) as a bar.
+pub fn write_validation_sweep(
+    tables: &[plant::fe::catenary_fe::validation::ValidationTable],
+    path: &Path,
+) -> Result<(), OrchestratorError> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| OrchestratorError::Output {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
+    draw_validation_sweep(tables, path).map_err(|e| OrchestratorError::Plot {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+fn draw_validation_sweep(
+    tables: &[plant::fe::catenary_fe::validation::ValidationTable],
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let (Some(first), Some(last)) = (tables.first(), tables.last()) else {
+        return Err("no speed to draw".into());
+    };
+    let (v0, v1) = (first.speed_kmh - 5.0, last.speed_kmh + 5.0);
+    // Row 1 of `Figures::as_array` is σ.
+    let rows = [(1, "σ computed", BLUE)];
+    let mut values: Vec<f64> = tables
+        .iter()
+        .flat_map(|t| rows.map(|(i, ..)| t.figures.as_array()[i]))
+        .collect();
+    for t in tables {
+        if let Some(r) = t.ranges {
+            for (i, ..) in rows {
+                values.extend([r[i].0, r[i].1]);
+            }
+        }
+    }
+    let lo = values
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .min(0.0);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "EN 50318 reference model: σ of the contact force against the speed",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(v0..v1, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("train speed (km/h)")
+        .y_desc("σ, contact force 0–20 Hz (N)")
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (i, label, color) in rows {
+        let points: Vec<(f64, f64)> = tables
+            .iter()
+            .map(|t| (t.speed_kmh, t.figures.as_array()[i]))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))?
+            .label(label)
+            .legend(legend_line(color.stroke_width(2)));
+        chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
+        for t in tables {
+            if let Some(r) = t.ranges {
+                let (a, b) = r[i];
+                // The standard's range at this speed.
+                chart.draw_series(std::iter::once(PathElement::new(
+                    vec![(t.speed_kmh, a), (t.speed_kmh, b)],
+                    BLACK.stroke_width(6),
+                )))?;
+            }
+        }
+    }
+    chart
+        .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?
+        .label("EN 50318 range")
+        .legend(legend_line(BLACK.stroke_width(6)));
+    finish(&mut chart, &root)
+}

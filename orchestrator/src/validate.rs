@@ -5,7 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use plant::fe::catenary_fe::validation::{self, RunOptions};
+use plant::fe::catenary_fe::params::{CatenaryParams, LumpedPantograph};
+use plant::fe::catenary_fe::validation::{self, RunOptions, ValidationTable};
 use plant::fe::catenary_fe::{en50318_dir, load_catenary, load_pantograph};
 
 use crate::OrchestratorError;
@@ -19,6 +20,14 @@ pub enum Case {
         /// Train speed, km/h: the standard's two reference speeds, or both.
         #[arg(long, default_value = "both", value_parser = ["250", "300", "both"])]
         speed: String,
+        /// Instead of the tables: the figures at each of these speeds, km/h (`200:320:5` or
+        /// `250,300`), as one table of the figures against the speed.
+        #[arg(long, value_name = "KMH", conflicts_with = "speed")]
+        speeds: Option<String>,
+        /// With --speeds: draw σ and the statistical extremes against the speed, with the
+        /// standard's ranges at 250 and 300 km/h, into this PNG.
+        #[arg(long, value_name = "FILE", requires = "speeds")]
+        plot: Option<PathBuf>,
         /// Directory with catenary.toml and pantograph.toml (default: the shipped
         /// scenarios/en50318).
         #[arg(long, value_name = "DIR")]
@@ -45,17 +54,32 @@ fn input_error(path: &Path, message: String) -> OrchestratorError {
 
 /// Runs the case and returns the report: per speed the Markdown table and a verdict line.
 pub fn run(case: &Case) -> Result<String, OrchestratorError> {
-    let Case::En50318 { speed, dir } = case;
+    let Case::En50318 {
+        speed,
+        speeds: grid,
+        plot,
+        dir,
+    } = case;
     let dir = dir.clone().unwrap_or_else(en50318_dir);
+    let (cat_path, pan_path) = (dir.join("catenary.toml"), dir.join("pantograph.toml"));
+    let cat = load_catenary(&cat_path).map_err(|e| input_error(&cat_path, e.to_string()))?;
+    let pan = load_pantograph(&pan_path).map_err(|e| input_error(&pan_path, e.to_string()))?;
+    if let Some(grid) = grid {
+        let speeds = crate::sweep::parse_grid(grid, "speeds")
+            .map_err(|message| OrchestratorError::Usage { message })?;
+        let tables = across(&cat, &pan, &speeds)
+            .map_err(|(v, e)| input_error(&cat_path, format!("{v} km/h: {e}")))?;
+        if let Some(path) = plot {
+            crate::plot::write_validation_sweep(&tables, path)?;
+        }
+        return Ok(sweep_table(&tables));
+    }
     let speeds = speeds(speed).ok_or_else(|| {
         input_error(
             Path::new("--speed"),
             format!("{speed}: allowed are 250, 300 or both"),
         )
     })?;
-    let (cat_path, pan_path) = (dir.join("catenary.toml"), dir.join("pantograph.toml"));
-    let cat = load_catenary(&cat_path).map_err(|e| input_error(&cat_path, e.to_string()))?;
-    let pan = load_pantograph(&pan_path).map_err(|e| input_error(&pan_path, e.to_string()))?;
     let mut out = String::new();
     for &v in speeds {
         let table = validation::validation_table(&cat, &pan, v, &RunOptions::default())
@@ -70,4 +94,48 @@ pub fn run(case: &Case) -> Result<String, OrchestratorError> {
         ));
     }
     Ok(out)
+}
+
+/// The validation case at every speed, on two threads (each run is independent); in speed
+/// order, or the first speed that failed with its error.
+fn across(
+    cat: &CatenaryParams,
+    pan: &LumpedPantograph,
+    speeds: &[f64],
+) -> Result<Vec<ValidationTable>, (f64, String)> {
+    let run = |v: f64| {
+        validation::validation_table(cat, pan, v, &RunOptions::default())
+            .map_err(|e| (v, e.to_string()))
+    };
+    let (evens, odds): (Vec<_>, Vec<_>) = speeds.iter().enumerate().partition(|(i, _)| i % 2 == 0);
+    let (a, b) = std::thread::scope(|scope| {
+        let other = scope.spawn(|| odds.iter().map(|&(i, &v)| (i, run(v))).collect::<Vec<_>>());
+        let mine: Vec<_> = evens.iter().map(|&(i, &v)| (i, run(v))).collect();
+        (mine, other.join())
+    });
+    let b = b.map_err(|_| (f64::NAN, "a validation run panicked".to_string()))?;
+    let mut all: Vec<_> = a.into_iter().chain(b).collect();
+    all.sort_by_key(|(i, _)| *i);
+    all.into_iter().map(|(_, t)| t).collect()
+}
+
+/// The figures against the speed, one row per speed, with how many of the eight are inside
+/// the standard's ranges where it gives them (250 and 300 km/h).
+fn sweep_table(tables: &[ValidationTable]) -> String {
+    let mut s = String::from(
+        "EN 50318:2002 reference model against the speed (contact force 0–20 Hz)\n\n\
+         | km/h | Fm (N) | σ (N) | Fm+3σ (N) | Fm−3σ (N) | max (N) | min (N) | uplift (mm) | loss (%) | inside |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for t in tables {
+        let f = t.figures.as_array();
+        let inside = t.inside().map_or("–".to_string(), |flags| {
+            format!("{} of 8", flags.iter().filter(|&&x| x).count())
+        });
+        s.push_str(&format!(
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {inside} |\n",
+            t.speed_kmh, f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7]
+        ));
+    }
+    s
 }
