@@ -121,7 +121,7 @@ def study(base, shipped, speeds):
     for name, contact, messenger, span in LINES:
         scenario = on_line(base, line_text(shipped, contact, messenger, span), span)
         for kmh in speeds:
-            r = figures(pc.compare(scenario, speeds=[kmh]))
+            r = figures(pc.compare(scenario, speeds=[kmh], progress=False))
             rows.append({"line": name, "km/h": kmh, **r})
             print(f"{name:>24} {kmh:5.0f} km/h: ratio {r['ratio']:.3f}, floor {r['floor estimate']:.3f}, gap {r['gap']:+.3f}", flush=True)
     return pd.DataFrame(rows)
@@ -169,7 +169,7 @@ def robustness(base, shipped, kmh, draws, seed):
     for name, values in cases:
         scenario = on_line(base, with_values(shipped, values), 60.0, kmh)
         d = pc.design(scenario)
-        r = figures(pc.compare(scenario))
+        r = figures(pc.compare(scenario, progress=False))
         rows.append({"case": name, "stable at rest": bool(d.at_rest and d.at_rest["stable"]), **r})
         print(f"{name:>40}: ratio {r['ratio']:.3f}, loss {r['loss controlled (%)']:.2f} %, stable {rows[-1]['stable at rest']}", flush=True)
     return pd.DataFrame(rows)

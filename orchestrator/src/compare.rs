@@ -211,6 +211,16 @@ pub fn compare_loaded(
     scenarios: &[(std::path::PathBuf, Scenario)],
     speeds: Option<&[f64]>,
 ) -> Result<Vec<CompareRow>, OrchestratorError> {
+    compare_watched(scenarios, speeds, &crate::plan::Watched::default())
+}
+
+/// [`compare_loaded`], counting the rows finished into `watched` and stopping, with
+/// [`OrchestratorError::Interrupted`], before the next row once it asks.
+pub fn compare_watched(
+    scenarios: &[(std::path::PathBuf, Scenario)],
+    speeds: Option<&[f64]>,
+    watched: &crate::plan::Watched,
+) -> Result<Vec<CompareRow>, OrchestratorError> {
     let mut rows = Vec::new();
     for (path, scenario) in scenarios {
         let path = path.as_path();
@@ -222,11 +232,15 @@ pub fn compare_loaded(
                 .collect::<Result<_, _>>()?,
         };
         for s in variants {
+            if watched.stop.requested() {
+                return Err(OrchestratorError::Interrupted { step: 0 });
+            }
             let design = design::design(&s).map_err(|source| OrchestratorError::Design {
                 scenario: path.to_path_buf(),
                 source: Box::new(source),
             })?;
             rows.push(row(path, &Prepared::solved(path, s, design))?);
+            watched.finish_one();
         }
     }
     Ok(rows)

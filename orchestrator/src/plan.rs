@@ -42,6 +42,26 @@ impl PartialEq for Stop {
     }
 }
 
+/// What a caller of a study (`sweep::run_cases_watched`, `compare::compare_watched`) sees while
+/// it goes, and how it stops it.
+#[derive(Debug, Default)]
+pub struct Watched {
+    /// Cases (grid points, compared scenarios) finished so far.
+    pub finished: std::sync::atomic::AtomicUsize,
+    /// Asked for: the runs under way stop at their next step, and no other case starts.
+    pub stop: Stop,
+}
+
+impl Watched {
+    pub fn finish_one(&self) {
+        self.finished.fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub fn finished(&self) -> usize {
+        self.finished.load(Ordering::Relaxed)
+    }
+}
+
 /// Where a run hands its table (the CSV's rows, [`crate::csv::RunTable`]) when it completes,
 /// for a caller that wants the numbers in memory (`pac_cosim.run`).
 #[derive(Debug, Clone, Default)]

@@ -12,6 +12,8 @@ use protocol::Scenario;
 use runtime::ZenohArgs;
 use serde::Serialize;
 
+use crate::plan::Watched;
+
 use crate::distributed::{self, unique_suffix, Participants, SweepSessions};
 use crate::summary::Summary;
 use crate::{OrchestratorError, Prepared};
@@ -121,15 +123,6 @@ pub fn run_cases(
     run_cases_watched(cases, jobs, args, &Watched::default())
 }
 
-/// What a caller of [`run_cases_watched`] sees while the sweep runs, and how it stops it.
-#[derive(Debug, Default)]
-pub struct Watched {
-    /// Cases finished so far.
-    pub finished: std::sync::atomic::AtomicUsize,
-    /// Asked for: the runs under way stop at their next step, and no other case starts.
-    pub stop: crate::plan::Stop,
-}
-
 /// [`run_cases`], counting the cases finished into `watched` and stopping when it asks.
 pub fn run_cases_watched(
     cases: &[Prepared],
@@ -214,9 +207,7 @@ pub fn run_cases_watched(
                     if let Ok(mut r) = results.lock() {
                         r[i] = Some(outcome);
                     }
-                    watched
-                        .finished
-                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    watched.finish_one();
                 }
                 if let Some((job, _)) = job {
                     runtime::close_session(job);

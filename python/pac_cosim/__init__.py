@@ -196,15 +196,21 @@ def run(
 def compare(
     scenarios: Union[Scenario, Sequence[Scenario]],
     speeds: Optional[Sequence[float]] = None,
+    progress: Progress = None,
 ) -> pd.DataFrame:
     """Each scenario with its controller and with a passive pantograph: the rows of
     ``orchestrator compare``'s table, at full precision (one row per scenario, speed and
     pantograph). ``speeds`` (km/h) runs each at those constant speeds over the same stretch of
     line. The full rows (bands, the actuator's reach and floor) are in ``df.attrs["rows"]``.
+    ``progress`` as for :func:`run`, counted in compared scenarios; Ctrl-C stops before the
+    next one and raises ``KeyboardInterrupt``.
     """
     if isinstance(scenarios, Scenario):
         scenarios = [scenarios]
-    lines, rows = _native.compare(list(scenarios), None if speeds is None else list(speeds))
+    scenarios = list(scenarios)
+    total = len(scenarios) * (1 if speeds is None else len(speeds))
+    with _progress(progress, total, "rows") as report:
+        lines, rows = _native.compare(scenarios, None if speeds is None else [float(v) for v in speeds], report)
     df = pd.DataFrame(json.loads(lines))
     df.attrs["rows"] = json.loads(rows)
     return df

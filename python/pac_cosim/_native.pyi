@@ -69,7 +69,9 @@ def run(
     uncertified: bool = False,
     progress: _Progress = None,
 ) -> Dict[str, Any]: ...
-def compare(scenarios: Sequence[Scenario], speeds: Optional[Sequence[float]] = None) -> Tuple[str, str]: ...
+def compare(
+    scenarios: Sequence[Scenario], speeds: Optional[Sequence[float]] = None, progress: _Progress = None
+) -> Tuple[str, str]: ...
 def sweep(
     scenario: Scenario,
     speeds: Sequence[float],

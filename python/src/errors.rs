@@ -103,6 +103,27 @@ pub fn exception(kind: Kind, message: String, exit_code: u8) -> PyErr {
     err
 }
 
+/// Runs `f`, a panic of the tool (a bug) becoming an exception of `kind` that says so, rather
+/// than crossing into Python.
+pub fn no_panic<R>(kind: Kind, f: impl FnOnce() -> PyResult<R>) -> PyResult<R> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
+        .unwrap_or_else(|payload| Err(panicked(kind, payload.as_ref())))
+}
+
+/// The exception of a panic with `payload`.
+pub fn panicked(kind: Kind, payload: &(dyn std::any::Any + Send)) -> PyErr {
+    let message = payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into());
+    exception(
+        kind,
+        format!("internal error, please report it: the tool panicked: {message}"),
+        1,
+    )
+}
+
 /// A scenario error (the CLI exits with 2).
 pub fn scenario(e: protocol::ScenarioError) -> PyErr {
     to_py(OrchestratorError::Scenario(e))

@@ -28,25 +28,12 @@ const POLL: Duration = Duration::from_millis(50);
 #[pyfunction]
 pub fn design<'py>(py: Python<'py>, scenario: &Scenario) -> PyResult<Bound<'py, PyDict>> {
     let (path, loaded) = (scenario.path().to_path_buf(), scenario.scenario.clone());
-    let solved = py.detach(|| -> Result<_, OrchestratorError> {
-        let watch = Watch::silent();
-        let design = ::design::design(&loaded).map_err(|source| OrchestratorError::Design {
-            scenario: path.clone(),
-            source: Box::new(source),
-        })?;
-        let prepared = orchestrator::Prepared::solved(&path, loaded, design);
-        let certificate = orchestrator::sampled::certificate(
-            &prepared.path,
-            &prepared.scenario,
-            &prepared.gains,
-            orchestrator::sampled::Extent::AtStep,
-            &watch,
-        )?;
-        let at_rest =
-            orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
-        Ok((prepared, certificate, at_rest))
-    });
-    let (prepared, certificate, at_rest) = solved.map_err(errors::to_py)?;
+    let solved = py.detach(|| {
+        errors::no_panic(errors::Kind::Design, || {
+            design_checked(path, loaded).map_err(errors::to_py)
+        })
+    })?;
+    let (prepared, certificate, at_rest) = solved;
     let out = PyDict::new(py);
     out.set_item("gains", gains(py, &prepared.gains)?)?;
     out.set_item("report_json", &prepared.design_json)?;
@@ -54,6 +41,35 @@ pub fn design<'py>(py: Python<'py>, scenario: &Scenario) -> PyResult<Bound<'py, 
     out.set_item("certificate", certificate_dict(py, &certificate)?)?;
     out.set_item("at_rest", at_rest_dict(py, at_rest.as_ref())?)?;
     Ok(out)
+}
+
+/// The design of `loaded` (read from `path`), its certificate at its step and its check at rest.
+fn design_checked(
+    path: PathBuf,
+    loaded: protocol::Scenario,
+) -> Result<
+    (
+        orchestrator::Prepared,
+        orchestrator::sampled::LoopCertificate,
+        Option<orchestrator::rest::RestCheck>,
+    ),
+    OrchestratorError,
+> {
+    let watch = Watch::silent();
+    let design = ::design::design(&loaded).map_err(|source| OrchestratorError::Design {
+        scenario: path.clone(),
+        source: Box::new(source),
+    })?;
+    let prepared = orchestrator::Prepared::solved(&path, loaded, design);
+    let certificate = orchestrator::sampled::certificate(
+        &prepared.path,
+        &prepared.scenario,
+        &prepared.gains,
+        orchestrator::sampled::Extent::AtStep,
+        &watch,
+    )?;
+    let at_rest = orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
+    Ok((prepared, certificate, at_rest))
 }
 
 /// Designs, checks and runs a scenario: `orchestrator run` (`mode` "in-process" or
@@ -83,9 +99,11 @@ pub fn run<'py>(
     };
     let path = scenario.path().to_path_buf();
     let loaded = scenario.scenario.clone();
-    let checked = py
-        .detach(|| launch::check(&path, loaded, uncertified, &Watch::silent()))
-        .map_err(errors::to_py)?;
+    let checked = py.detach(|| {
+        errors::no_panic(errors::Kind::Design, || {
+            launch::check(&path, loaded, uncertified, &Watch::silent()).map_err(errors::to_py)
+        })
+    })?;
     let prepared = &checked.prepared;
     let mut recorder = record
         .as_deref()
@@ -183,9 +201,8 @@ pub fn interruptible<R: Send>(
         }
         worker.join()
     });
-    let outcome = outcome.map_err(|_| {
-        errors::exception(errors::Kind::Run, "the tool's thread panicked".into(), 1)
-    })?;
+    let outcome =
+        outcome.map_err(|payload| errors::panicked(errors::Kind::Run, payload.as_ref()))?;
     match pending {
         Some(e) => Err(e),
         None => {

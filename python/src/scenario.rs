@@ -34,7 +34,11 @@ impl Scenario {
                 source,
             })
         })?;
-        py.detach(|| Scenario::parse(path, text, Vec::new()))
+        py.detach(|| {
+            errors::no_panic(errors::Kind::Scenario, || {
+                Scenario::parse(path, text, Vec::new())
+            })
+        })
     }
 
     /// Parses and validates scenario text; `path` (default "<toml>") is what messages name
@@ -43,7 +47,11 @@ impl Scenario {
     #[pyo3(signature = (text, path = None))]
     fn from_toml(py: Python<'_>, text: String, path: Option<PathBuf>) -> PyResult<Scenario> {
         let path = path.unwrap_or_else(|| PathBuf::from(TEXT_PATH));
-        py.detach(|| Scenario::parse(path, text, Vec::new()))
+        py.detach(|| {
+            errors::no_panic(errors::Kind::Scenario, || {
+                Scenario::parse(path, text, Vec::new())
+            })
+        })
     }
 
     /// A new scenario with dotted keys set: `{"observer.gamma": 10, "train.speed_kmh": 250}`.
@@ -64,7 +72,7 @@ impl Scenario {
             all.push((key, value));
         }
         let (path, text) = (self.path.clone(), self.text.clone());
-        py.detach(|| Scenario::parse(path, text, all))
+        py.detach(|| errors::no_panic(errors::Kind::Scenario, || Scenario::parse(path, text, all)))
     }
 
     /// The file the scenario was read from ("<toml>" for text).

@@ -2,7 +2,6 @@
 //! DataFrames (the Python half builds them).
 
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 
 use orchestrator::recording::Recording;
 use orchestrator::OrchestratorError;
@@ -14,21 +13,30 @@ use crate::scenario::Scenario;
 
 /// `orchestrator compare`: each scenario (at its own speed, or at each of `speeds` km/h over
 /// the same stretch of line) with its controller and with a passive pantograph. Returns the
-/// table's lines and the full rows, as JSON.
+/// table's lines and the full rows, as JSON. `progress(done, rows)` as rows finish; a Ctrl-C
+/// stops it before the next row.
 #[pyfunction]
-#[pyo3(signature = (scenarios, speeds = None))]
-pub fn compare(
-    py: Python<'_>,
-    scenarios: Vec<PyRef<'_, Scenario>>,
+#[pyo3(signature = (scenarios, speeds = None, progress = None))]
+pub fn compare<'py>(
+    py: Python<'py>,
+    scenarios: Vec<PyRef<'py, Scenario>>,
     speeds: Option<Vec<f64>>,
+    progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(String, String)> {
     let loaded: Vec<(PathBuf, protocol::Scenario)> = scenarios
         .iter()
         .map(|s| (s.path().to_path_buf(), s.scenario.clone()))
         .collect();
-    let rows = py
-        .detach(|| orchestrator::compare::compare_loaded(&loaded, speeds.as_deref()))
-        .map_err(errors::to_py)?;
+    let total = (loaded.len() * speeds.as_ref().map_or(1, Vec::len)) as u64;
+    let watched = orchestrator::plan::Watched::default();
+    let rows = crate::running::interruptible(
+        py,
+        || orchestrator::compare::compare_watched(&loaded, speeds.as_deref(), &watched),
+        || (watched.finished() as u64, total),
+        progress.as_ref(),
+        &watched.stop,
+    )?
+    .map_err(errors::to_py)?;
     let lines = orchestrator::compare::table_lines(&rows);
     Ok((json(&lines), json(&rows)))
 }
@@ -61,17 +69,11 @@ pub fn sweep(
         None => defaults.timeout,
     };
     let (path, loaded) = (scenario.path().to_path_buf(), scenario.scenario.clone());
-    let cases = py
-        .detach(|| -> Result<_, OrchestratorError> {
-            let design = ::design::design(&loaded).map_err(|source| OrchestratorError::Design {
-                scenario: path.clone(),
-                source: Box::new(source),
-            })?;
-            let prepared = orchestrator::Prepared::solved(&path, loaded, design);
-            let gammas = gammas.unwrap_or_else(|| vec![prepared.scenario.observer.gamma]);
-            orchestrator::sweep::cases(&prepared, &speeds, &gammas)
+    let cases = py.detach(|| {
+        errors::no_panic(errors::Kind::Design, || {
+            grid_cases(path, loaded, &speeds, gammas).map_err(errors::to_py)
         })
-        .map_err(errors::to_py)?;
+    })?;
     let (services, connect) = match connect {
         Some(endpoints) => (None, endpoints),
         None => {
@@ -86,12 +88,12 @@ pub fn sweep(
         timeout,
         ..defaults
     };
-    let watched = orchestrator::sweep::Watched::default();
+    let watched = orchestrator::plan::Watched::default();
     let total = cases.len() as u64;
     let outcomes = crate::running::interruptible(
         py,
         || orchestrator::sweep::run_cases_watched(&cases, jobs, &args, &watched),
-        || (watched.finished.load(Ordering::Relaxed) as u64, total),
+        || (watched.finished() as u64, total),
         progress.as_ref(),
         &watched.stop,
     )?;
@@ -107,25 +109,11 @@ pub fn sweep(
 /// and what it says about its run.
 #[pyfunction]
 pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let read = py
-        .detach(|| -> Result<_, OrchestratorError> {
-            let recording = Recording::open(&path)?;
-            let samples = recording.samples()?;
-            let mut summary = orchestrator::SummaryBuilder::new(&recording.scenario);
-            if let Some(i) = orchestrator::recorded::instantiation(&recording)? {
-                let g = orchestrator::recorded::gains_of(&i);
-                summary = summary.with_design_bounds(g.polytope.k_min, g.polytope.k_max);
-            }
-            for s in &samples {
-                summary.add(s);
-            }
-            let rows: Vec<Vec<f64>> = samples
-                .iter()
-                .map(orchestrator::csv::RunTable::row_of)
-                .collect();
-            Ok((recording, rows, summary.finish()))
+    let read = py.detach(|| {
+        errors::no_panic(errors::Kind::Recording, || {
+            read_table(&path).map_err(errors::to_py)
         })
-        .map_err(errors::to_py)?;
+    })?;
     let (recording, rows, summary) = read;
     let out = PyDict::new(py);
     out.set_item("columns", crate::running::columns(py, &rows)?)?;
@@ -138,6 +126,43 @@ pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py
     out.set_item("complete", recording.complete)?;
     out.set_item("summary_json", json(&summary))?;
     Ok(out)
+}
+
+/// The grid's scenarios, each designed (`orchestrator sweep`'s cases).
+fn grid_cases(
+    path: PathBuf,
+    loaded: protocol::Scenario,
+    speeds: &[f64],
+    gammas: Option<Vec<f64>>,
+) -> Result<Vec<orchestrator::Prepared>, OrchestratorError> {
+    let design = ::design::design(&loaded).map_err(|source| OrchestratorError::Design {
+        scenario: path.clone(),
+        source: Box::new(source),
+    })?;
+    let prepared = orchestrator::Prepared::solved(&path, loaded, design);
+    let gammas = gammas.unwrap_or_else(|| vec![prepared.scenario.observer.gamma]);
+    orchestrator::sweep::cases(&prepared, speeds, &gammas)
+}
+
+/// A recording, its run table and the summary of its steps.
+fn read_table(
+    path: &std::path::Path,
+) -> Result<(Recording, Vec<Vec<f64>>, orchestrator::Summary), OrchestratorError> {
+    let recording = Recording::open(path)?;
+    let samples = recording.samples()?;
+    let mut summary = orchestrator::SummaryBuilder::new(&recording.scenario);
+    if let Some(i) = orchestrator::recorded::instantiation(&recording)? {
+        let g = orchestrator::recorded::gains_of(&i);
+        summary = summary.with_design_bounds(g.polytope.k_min, g.polytope.k_max);
+    }
+    for s in &samples {
+        summary.add(s);
+    }
+    let rows = samples
+        .iter()
+        .map(orchestrator::csv::RunTable::row_of)
+        .collect();
+    Ok((recording, rows, summary.finish()))
 }
 
 fn json<T: serde::Serialize>(value: &T) -> String {
