@@ -21,6 +21,7 @@ use protocol::wire::{self, pb, Role};
 
 use crate::distributed::{self, Participants};
 use crate::engine::States;
+use crate::launch::Placement;
 use crate::plan::{Plan, Start};
 use crate::recorded::{DesignSource, ResolveCheck};
 use crate::recording::Recording;
@@ -183,20 +184,19 @@ pub fn resume(
     let mut recorder = recorder?;
     recorder.resumed_from(&recording.path, options.from_step)?;
     let csv = options.csv.as_deref();
-    let summary = if distributed {
-        let local = Participants::local(runtime::affinity::auto());
-        let run =
-            distributed::run_planned(&prepared, &local, &plan, csv, Some(&mut recorder), |_| {})?;
-        let hosts: Vec<(String, String)> = run
-            .hosts
-            .iter()
-            .map(|(role, host)| (role.name().to_string(), host.clone()))
-            .collect();
-        recorder.hosts(&hosts)?;
-        run.summary
+    let placement = if distributed {
+        Placement::Distributed(Participants::local(runtime::affinity::auto()))
     } else {
-        crate::in_process::run(&prepared, &plan, csv, Some(&mut recorder), |_| {})?
+        Placement::InProcess
     };
+    let (summary, _) = crate::launch::run(
+        &prepared,
+        &placement,
+        &plan,
+        csv,
+        Some(&mut recorder),
+        |_| {},
+    )?;
     let recording_path = recorder.finish()?;
     Ok(Resumed {
         summary,
