@@ -250,3 +250,14 @@ def test_errors_are_exceptions_of_their_kind_with_the_cli_message(tmp_path):
         pc.run(pc.Scenario.load(PAPER), record=tmp_path / "junk.mcap" / "r.mcap")
     with pytest.raises(ValueError):
         pc.run(pc.Scenario.load(PAPER), mode="remote")
+
+
+def test_progress_true_draws_a_tqdm_bar_to_its_end():
+    code = (
+        "import sys, pac_cosim as pc\n"
+        "s = pc.Scenario.load(sys.argv[1]).with_({'simulation.duration': 200.0})\n"
+        "pc.run(s, progress=True)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(PAPER)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "100%" in out.stderr and "200000/200000" in out.stderr and "steps" in out.stderr, out.stderr
