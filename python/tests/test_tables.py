@@ -38,7 +38,8 @@ def test_compare_at_speeds_runs_each_speed_and_reports_its_progress():
 def test_a_compare_stopped_by_its_progress_callback_stops_before_its_next_row():
     import time
 
-    speeds = [100, 150, 200, 250, 300, 350]
+    # Rows of about equal cost: compare keeps the stretch of line, so a slower speed runs longer.
+    speeds = [250, 260, 270, 280, 290, 300]
     scenario = pc.Scenario.load(PAPER)
     start = time.monotonic()
     pc.compare(scenario, speeds=speeds, progress=False)
@@ -51,5 +52,5 @@ def test_a_compare_stopped_by_its_progress_callback_stops_before_its_next_row():
     with pytest.raises(RuntimeError, match="enough"):
         pc.compare(scenario, speeds=speeds, progress=stop)
     cut = time.monotonic() - start
-    # Stopped within its first row or two of six, not after all of them (both measured here).
+    # Stopped after its first row or two of six, not after all of them (both measured here).
     assert cut < 0.5 * whole, (cut, whole)
