@@ -83,31 +83,34 @@ pub fn grid_scenario(
 
 /// Runs every combination, at most `jobs` at a time, against services reachable through `args`.
 pub fn run(
-    base: &Prepared,
+    path: &Path,
+    base: &Scenario,
     speeds: &[f64],
     gammas: &[f64],
     jobs: usize,
     args: &ZenohArgs,
 ) -> Result<Vec<SweepRow>, OrchestratorError> {
-    let cases = cases(base, speeds, gammas)?;
+    let cases = cases(path, base, speeds, gammas)?;
     run_cases(&cases, jobs, args).into_iter().collect()
 }
 
-/// The grid's scenarios, in speed-major order, each with its own design.
+/// The grid's scenarios (`base`, read from `path`), in speed-major order, each with its own
+/// design: the base scenario's own design is not needed.
 pub fn cases(
-    base: &Prepared,
+    path: &Path,
+    base: &Scenario,
     speeds: &[f64],
     gammas: &[f64],
 ) -> Result<Vec<Prepared>, OrchestratorError> {
     let mut cases = Vec::new();
     for &speed in speeds {
         for &gamma in gammas {
-            let s = grid_scenario(&base.scenario, &base.path, speed, gamma)?;
+            let s = grid_scenario(base, path, speed, gamma)?;
             let design = design::design(&s).map_err(|source| OrchestratorError::Design {
-                scenario: base.path.clone(),
+                scenario: path.to_path_buf(),
                 source: Box::new(source),
             })?;
-            cases.push(Prepared::solved(&base.path, s, design));
+            cases.push(Prepared::solved(path, s, design));
         }
     }
     Ok(cases)

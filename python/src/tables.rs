@@ -71,7 +71,8 @@ pub fn sweep(
     let (path, loaded) = (scenario.path().to_path_buf(), scenario.scenario.clone());
     let cases = py.detach(|| {
         errors::no_panic(errors::Kind::Design, || {
-            grid_cases(path, loaded, &speeds, gammas).map_err(errors::to_py)
+            let gammas = gammas.unwrap_or_else(|| vec![loaded.observer.gamma]);
+            orchestrator::sweep::cases(&path, &loaded, &speeds, &gammas).map_err(errors::to_py)
         })
     })?;
     let (services, connect) = match connect {
@@ -126,22 +127,6 @@ pub fn read_recording<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py
     out.set_item("complete", recording.complete)?;
     out.set_item("summary_json", json(&summary))?;
     Ok(out)
-}
-
-/// The grid's scenarios, each designed (`orchestrator sweep`'s cases).
-fn grid_cases(
-    path: PathBuf,
-    loaded: protocol::Scenario,
-    speeds: &[f64],
-    gammas: Option<Vec<f64>>,
-) -> Result<Vec<orchestrator::Prepared>, OrchestratorError> {
-    let design = ::design::design(&loaded).map_err(|source| OrchestratorError::Design {
-        scenario: path.clone(),
-        source: Box::new(source),
-    })?;
-    let prepared = orchestrator::Prepared::solved(&path, loaded, design);
-    let gammas = gammas.unwrap_or_else(|| vec![prepared.scenario.observer.gamma]);
-    orchestrator::sweep::cases(&prepared, speeds, &gammas)
 }
 
 /// A recording, its run table and the summary of its steps.

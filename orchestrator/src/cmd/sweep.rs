@@ -40,20 +40,20 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         rounds,
         zenoh,
     } = args;
-    let prepared = orchestrator::prepare(&scenario)?;
+    let loaded = protocol::Scenario::load(&scenario)?;
     let grid_error = |message: String| OrchestratorError::Usage { message };
     let speeds = sweep::parse_grid(&speeds, "speeds").map_err(grid_error)?;
     let gammas = match gammas {
         Some(g) => sweep::parse_grid(&g, "gammas").map_err(grid_error)?,
-        None => vec![prepared.scenario.observer.gamma],
+        None => vec![loaded.observer.gamma],
     };
     if bench {
-        let cases = sweep::cases(&prepared, &speeds, &gammas)?;
+        let cases = sweep::cases(&scenario, &loaded, &speeds, &gammas)?;
         let report = orchestrator::sweep_bench::bench(&cases, &zenoh, rounds)?;
         print!("{}", orchestrator::sweep_bench::report(&report));
         return write_json(json.as_deref(), &report);
     }
-    let rows = sweep::run(&prepared, &speeds, &gammas, jobs, &zenoh)?;
+    let rows = sweep::run(&scenario, &loaded, &speeds, &gammas, jobs, &zenoh)?;
     print!("{}", sweep::table(&rows));
     write_json(json.as_deref(), &rows)?;
     Ok(())
