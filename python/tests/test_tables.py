@@ -54,3 +54,28 @@ def test_a_compare_stopped_by_its_progress_callback_stops_before_its_next_row():
     cut = time.monotonic() - start
     # Stopped after its first row or two of six, not after all of them (both measured here).
     assert cut < 0.5 * whole, (cut, whole)
+
+
+def test_sweep_on_services_it_starts_gives_the_rows_of_single_runs():
+    base = pc.Scenario.load(PAPER).with_({"simulation.duration": 3.0})
+    seen = []
+    df = pc.sweep(base, speeds=[150, 300], gammas=[20, 30], jobs=2, progress=lambda d, t: seen.append((d, t)))
+    assert list(df.columns[:8]) == [
+        "speed_kmh", "gamma", "mean", "std", "max", "min", "contact_loss_percent", "steps_per_s",
+    ]
+    assert list(zip(df["speed_kmh"], df["gamma"])) == [(150, 20), (150, 30), (300, 20), (300, 30)]
+    assert seen[-1] == (4, 4)
+    for _, row in df.iterrows():
+        single = pc.run(
+            base.with_({"train.speed_kmh": row["speed_kmh"], "observer.gamma": row["gamma"]}),
+            progress=False,
+        )
+        assert row["mean"] == single.summary["mean"] and row["std"] == single.summary["std"]
+        assert row["min"] == single.summary["min"]
+
+
+def test_a_sweep_against_services_that_are_not_there_fails_as_a_run_error():
+    base = pc.Scenario.load(PAPER).with_({"simulation.duration": 3.0})
+    with pytest.raises(pc.RunError) as e:
+        pc.sweep(base, speeds=[150], connect=["tcp/127.0.0.1:9"], timeout=2.0, progress=False)
+    assert e.value.exit_code == 1 and "150 km/h" in str(e.value)
