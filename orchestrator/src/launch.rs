@@ -47,6 +47,39 @@ pub fn check(
     })
 }
 
+/// What `orchestrator design` computes (and `pac_cosim.design`): the design of `scenario`
+/// (read from `path`), its sampled-loop certificate over `extent`, and its check at rest on an
+/// FE line. Nothing is refused but an infeasible design: the certificate and the check are
+/// reported.
+pub fn design(
+    path: &Path,
+    scenario: Scenario,
+    extent: crate::sampled::Extent,
+    watch: &Watch,
+) -> Result<Checked, OrchestratorError> {
+    watch.stage("the controller and observer LMIs");
+    let design = design::design(&scenario).map_err(|source| OrchestratorError::Design {
+        scenario: path.to_path_buf(),
+        source: Box::new(source),
+    })?;
+    let prepared = Prepared::solved(path, scenario, design);
+    let certificate = crate::sampled::certificate(
+        &prepared.path,
+        &prepared.scenario,
+        &prepared.gains,
+        extent,
+        watch,
+    )?;
+    watch.stage("the finite-element loop at rest");
+    let at_rest = crate::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
+    watch.done();
+    Ok(Checked {
+        prepared,
+        certificate,
+        at_rest,
+    })
+}
+
 /// Where a run's participants run (one per run: its size does not matter).
 #[allow(clippy::large_enum_variant)]
 pub enum Placement {

@@ -11,7 +11,6 @@ use std::time::Duration;
 use orchestrator::launch::{self, Placement};
 use orchestrator::plan::{KeptRows, Plan, Stop};
 use orchestrator::progress::Watch;
-use orchestrator::OrchestratorError;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
@@ -30,10 +29,20 @@ pub fn design<'py>(py: Python<'py>, scenario: &Scenario) -> PyResult<Bound<'py, 
     let (path, loaded) = (scenario.path().to_path_buf(), scenario.scenario.clone());
     let solved = py.detach(|| {
         errors::no_panic(errors::Kind::Design, || {
-            design_checked(path, loaded).map_err(errors::to_py)
+            launch::design(
+                &path,
+                loaded,
+                orchestrator::sampled::Extent::AtStep,
+                &Watch::silent(),
+            )
+            .map_err(errors::to_py)
         })
     })?;
-    let (prepared, certificate, at_rest) = solved;
+    let launch::Checked {
+        prepared,
+        certificate,
+        at_rest,
+    } = solved;
     let out = PyDict::new(py);
     out.set_item("gains", gains(py, &prepared.gains)?)?;
     out.set_item("report_json", &prepared.design_json)?;
@@ -41,35 +50,6 @@ pub fn design<'py>(py: Python<'py>, scenario: &Scenario) -> PyResult<Bound<'py, 
     out.set_item("certificate", certificate_dict(py, &certificate)?)?;
     out.set_item("at_rest", at_rest_dict(py, at_rest.as_ref())?)?;
     Ok(out)
-}
-
-/// The design of `loaded` (read from `path`), its certificate at its step and its check at rest.
-fn design_checked(
-    path: PathBuf,
-    loaded: protocol::Scenario,
-) -> Result<
-    (
-        orchestrator::Prepared,
-        orchestrator::sampled::LoopCertificate,
-        Option<orchestrator::rest::RestCheck>,
-    ),
-    OrchestratorError,
-> {
-    let watch = Watch::silent();
-    let design = ::design::design(&loaded).map_err(|source| OrchestratorError::Design {
-        scenario: path.clone(),
-        source: Box::new(source),
-    })?;
-    let prepared = orchestrator::Prepared::solved(&path, loaded, design);
-    let certificate = orchestrator::sampled::certificate(
-        &prepared.path,
-        &prepared.scenario,
-        &prepared.gains,
-        orchestrator::sampled::Extent::AtStep,
-        &watch,
-    )?;
-    let at_rest = orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
-    Ok((prepared, certificate, at_rest))
 }
 
 /// Designs, checks and runs a scenario: `orchestrator run` (`mode` "in-process" or

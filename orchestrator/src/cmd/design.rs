@@ -25,56 +25,43 @@ pub fn execute(args: Args) -> Result<(), OrchestratorError> {
         quiet,
     } = args;
     let watch = orchestrator::progress::Watch::new(quiet);
-    watch.stage("the controller and observer LMIs");
     let loaded = protocol::Scenario::load(&scenario)?;
-    let solved = design::design(&loaded).map_err(|source| OrchestratorError::Design {
-        scenario: scenario.clone(),
-        source: Box::new(source),
-    })?;
-    let report = design::DesignReport::new(&scenario.display().to_string(), &loaded, &solved);
-    print!("{}", report.to_text());
-    let has_line = orchestrator::fidelity(&scenario, &loaded)?.line().is_some();
-    if let Some(robust) = &solved.controller.robust {
-        if has_line {
-            let levels =
-                design::receptance::against_fe(&loaded, &robust.wire).map_err(|source| {
-                    OrchestratorError::Design {
-                        scenario: scenario.clone(),
-                        source: Box::new(source),
-                    }
-                })?;
-            print!("{}", design::receptance::to_text(&robust.wire, &levels));
-        }
-    }
-    if has_line {
-        let gains = design::reach::on_fe(&loaded).map_err(|source| OrchestratorError::Design {
-            scenario: scenario.clone(),
-            source: Box::new(source),
-        })?;
-        print!("{}", design::reach::to_text(&gains));
-    }
-    let prepared = orchestrator::Prepared::solved(&scenario, loaded, solved);
     let extent = if limits {
         orchestrator::sampled::Extent::Limits
     } else {
         orchestrator::sampled::Extent::AtStep
     };
-    let certificate = orchestrator::sampled::certificate(
-        &prepared.path,
-        &prepared.scenario,
-        &prepared.gains,
-        extent,
-        &watch,
-    )?;
+    let orchestrator::launch::Checked {
+        prepared,
+        certificate,
+        at_rest,
+    } = orchestrator::launch::design(&scenario, loaded, extent, &watch)?;
+    drop(watch);
+    let (loaded, path) = (&prepared.scenario, &prepared.path);
+    let Some(solved) = prepared.design.as_ref() else {
+        unreachable!("launch::design solves the design it returns")
+    };
+    let design_error = |source| OrchestratorError::Design {
+        scenario: path.clone(),
+        source: Box::new(source),
+    };
+    let report = design::DesignReport::new(&path.display().to_string(), loaded, solved);
+    print!("{}", report.to_text());
+    let has_line = orchestrator::fidelity(path, loaded)?.line().is_some();
+    if let (Some(robust), true) = (&solved.controller.robust, has_line) {
+        let levels = design::receptance::against_fe(loaded, &robust.wire).map_err(design_error)?;
+        print!("{}", design::receptance::to_text(&robust.wire, &levels));
+    }
+    if has_line {
+        let gains = design::reach::on_fe(loaded).map_err(design_error)?;
+        print!("{}", design::reach::to_text(&gains));
+    }
     print!("{}", certificate.to_text());
-    watch.stage("the finite-element loop at rest");
-    let at_rest = orchestrator::rest::check(&prepared.path, &prepared.scenario, &prepared.gains)?;
-    watch.done();
     if let Some(check) = &at_rest {
         print!("{}", check.to_text());
     }
     if let Some(path) = json {
-        write_file(&path, &report.to_json())?;
+        write_file(&path, &prepared.design_json)?;
     }
     Ok(())
 }
