@@ -21,6 +21,7 @@ import argparse
 import math
 import random
 import re
+import tomllib
 from pathlib import Path
 
 import matplotlib
@@ -65,15 +66,15 @@ def set_key(text, section, key, value):
     return "\n".join(lines)
 
 
-def get_key(text, section, key):
-    lines = text.split("\n")
-    line = lines[_find(lines, section, key)]
-    return re.match(rf"^{re.escape(key)}\s*=\s*([^#]*)", line).group(1).strip()
+def value(text, section, key):
+    """`key` of `[section]` (the top level for section "") as the TOML reader reads it."""
+    data = tomllib.loads(text)
+    return (data[section] if section else data)[key]
 
 
 def line_text(base, contact, messenger, span):
-    shipped_span = float(get_key(base, "geometry", "span_length"))
-    droppers = [float(x) for x in get_key(base, "geometry", "dropper_positions").strip("[]").split(",")]
+    shipped_span = value(base, "geometry", "span_length")
+    droppers = value(base, "geometry", "dropper_positions")
     scaled = [round(x * span / shipped_span * 2.0) / 2.0 for x in droppers]
     text = set_key(base, "geometry", "span_length", repr(span))
     text = set_key(text, "geometry", "dropper_positions", "[" + ", ".join(repr(x) for x in scaled) + "]")
@@ -142,11 +143,10 @@ def plot(df, path):
 
 def unsourced(text):
     """The line file's `unsourced` keys, as (section, key, value)."""
-    names = re.search(r"^unsourced\s*=\s*\[(.*?)\]", text, re.M | re.S).group(1)
     out = []
-    for name in re.findall(r'"([^"]+)"', names):
+    for name in tomllib.loads(text)["unsourced"]:
         section, _, key = name.rpartition(".")
-        out.append((section, key, float(get_key(text, section, key))))
+        out.append((section, key, float(value(text, section, key))))
     return out
 
 
